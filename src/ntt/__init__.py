@@ -1,0 +1,3 @@
+"""NTT: navigation path -> target point -> trajectory."""
+
+__version__ = "0.1.0"

@@ -1,0 +1,133 @@
+"""The Scenario: one schema for a whole drive, whatever its source.
+
+All coordinates are in the scenario's **global frame** (meters, radians; see :mod:`ntt.frames`).
+Time runs at a fixed ``dt`` (0.1 s); ``T`` is the number of steps.
+
+Every source (procedural towns, ScenarioNet pickles, nuScenes) produces this and nothing else;
+:func:`ntt.data.validate.validate_scenario` checks its invariants before a sample is built.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+# Agent classes (Scenario.agents.cls and Sample.agent_class).
+AGENT_CLASSES = ("vehicle", "pedestrian", "cyclist", "obstacle")
+VEHICLE, PEDESTRIAN, CYCLIST, OBSTACLE = range(4)
+
+
+@dataclass
+class MapData:
+    """Vector map.
+
+    lanes            list of L centerlines, each (N_i, 2), in driving direction
+    lane_width       (L,) meters
+    lane_successors  list of L lists of lane indices that continue lane i (lane graph)
+    lane_left        (L,) index of the same-direction neighbour on the left, -1 if none
+    lane_right       (L,) index of the same-direction neighbour on the right, -1 if none
+    lane_road        (L,) road-segment id: lanes of one road (both directions) or one junction
+                     share it; the road-level route and the navigation path use it
+    lane_is_connector (L,) bool, True for lanes through a junction
+    dividers         list of lane / road dividers, each (N, 2)
+    divider_solid    (len(dividers),) bool: solid (no crossing) vs dashed
+    boundaries       list of road boundaries (curbs, drivable-area edges), each (N, 2)
+    crossings        list of pedestrian-crossing polygons, each (N, 2), not closed
+    drivable         list of polygons (N, 2) whose union is the drivable area
+    """
+
+    lanes: list[np.ndarray]
+    lane_width: np.ndarray
+    lane_successors: list[list[int]]
+    lane_left: np.ndarray
+    lane_right: np.ndarray
+    lane_road: np.ndarray
+    lane_is_connector: np.ndarray
+    dividers: list[np.ndarray]
+    divider_solid: np.ndarray
+    boundaries: list[np.ndarray]
+    crossings: list[np.ndarray]
+    drivable: list[np.ndarray]
+
+    @property
+    def num_lanes(self) -> int:
+        return len(self.lanes)
+
+    def lane_predecessors(self) -> list[list[int]]:
+        pred: list[list[int]] = [[] for _ in self.lanes]
+        for i, succ in enumerate(self.lane_successors):
+            for j in succ:
+                pred[j].append(i)
+        return pred
+
+
+@dataclass
+class Tracks:
+    """Agent tracks over T steps (A agents). Invalid steps hold arbitrary finite values.
+
+    xy      (A, T, 2) box centre       yaw   (A, T) heading
+    vel     (A, T, 2) velocity (m/s, global frame)
+    length  (A,) meters                width (A,) meters
+    cls     (A,) int, index into AGENT_CLASSES
+    valid   (A, T) bool
+    ids     list of A source ids (strings)
+    """
+
+    xy: np.ndarray
+    yaw: np.ndarray
+    vel: np.ndarray
+    length: np.ndarray
+    width: np.ndarray
+    cls: np.ndarray
+    valid: np.ndarray
+    ids: list[str] = field(default_factory=list)
+
+    @property
+    def num_agents(self) -> int:
+        return int(self.xy.shape[0])
+
+
+@dataclass
+class EgoTrack:
+    """The ego vehicle: xy (T, 2), yaw (T,), vel (T, 2); box length x width (m). Always valid."""
+
+    xy: np.ndarray
+    yaw: np.ndarray
+    vel: np.ndarray
+    length: float = 4.084
+    width: float = 1.85
+
+
+@dataclass
+class Route:
+    """The ego's route for the whole drive, start to end.
+
+    lanes     lane indices in driving order (may be empty where the source has no lane route)
+    polyline  (R, 2) the drive's path from start to destination (global frame)
+    """
+
+    lanes: list[int]
+    polyline: np.ndarray
+
+
+@dataclass
+class Scenario:
+    """A whole drive: map, agents, ego and route at a fixed dt."""
+
+    scenario_id: str
+    source: str  # "procedural" | "scenarionet" | "nuscenes"
+    dt: float
+    map: MapData
+    agents: Tracks
+    ego: EgoTrack
+    route: Route
+    meta: dict = field(default_factory=dict)  # town style, seed, file name, map name ...
+
+    @property
+    def num_steps(self) -> int:
+        return int(self.ego.xy.shape[0])
+
+    @property
+    def duration(self) -> float:
+        return (self.num_steps - 1) * self.dt

@@ -1,0 +1,52 @@
+"""Polyline geometry shared by every data source and the sample builder (meters)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def arc_length(poly: np.ndarray) -> np.ndarray:
+    """Cumulative arc length (N,) of a polyline (N, 2); starts at 0."""
+    seg = np.linalg.norm(np.diff(poly, axis=0), axis=1)
+    return np.concatenate([[0.0], np.cumsum(seg)])
+
+
+def interpolate_at(poly: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Points (len(s), 2) at arc lengths ``s`` along ``poly``; s is clamped to [0, length]."""
+    cum = arc_length(poly)
+    s = np.clip(np.asarray(s, dtype=np.float64), 0.0, cum[-1])
+    return np.stack([np.interp(s, cum, poly[:, 0]), np.interp(s, cum, poly[:, 1])], axis=-1)
+
+
+def resample_spacing(poly: np.ndarray, spacing: float) -> np.ndarray:
+    """Resample at a fixed spacing from the first point; the last point is kept only where it
+    falls on the grid, so that consecutive points are exactly ``spacing`` apart along the arc."""
+    cum = arc_length(poly)
+    n = int(np.floor(cum[-1] / spacing + 1e-9)) + 1
+    return interpolate_at(poly, np.arange(n) * spacing)
+
+
+def resample_count(poly: np.ndarray, n: int) -> np.ndarray:
+    """Resample to ``n`` points evenly spaced along the arc, first and last kept."""
+    cum = arc_length(poly)
+    return interpolate_at(poly, np.linspace(0.0, cum[-1], n))
+
+
+def headings(poly: np.ndarray) -> np.ndarray:
+    """Heading (N,) of a polyline at each vertex (forward difference, last repeats)."""
+    d = np.diff(poly, axis=0)
+    h = np.arctan2(d[:, 1], d[:, 0])
+    return np.concatenate([h, h[-1:]]) if len(h) else np.zeros(len(poly))
+
+
+def point_to_polyline(p: np.ndarray, poly: np.ndarray) -> tuple[float, float]:
+    """(distance, arc length of the projection) of point ``p`` (2,) onto ``poly`` (N, 2)."""
+    a, b = poly[:-1], poly[1:]
+    ab = b - a
+    ab2 = np.maximum((ab**2).sum(1), 1e-12)
+    t = np.clip(((p - a) * ab).sum(1) / ab2, 0.0, 1.0)
+    proj = a + t[:, None] * ab
+    d = np.linalg.norm(proj - p, axis=1)
+    k = int(np.argmin(d))
+    cum = arc_length(poly)
+    return float(d[k]), float(cum[k] + t[k] * np.sqrt(ab2[k]))
