@@ -1,0 +1,173 @@
+"""validate_scenario: every invariant broken once, and the two documented fallbacks."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from ntt.data.errors import DataError
+from ntt.data.scenario import EgoTrack, MapData, Route, Scenario, Tracks
+from ntt.data.validate import validate_scenario
+from ntt.geometry import arc_length
+
+
+def make_scenario(steps: int = 61, speed: float = 10.0, agents: int = 2) -> Scenario:
+    """A straight road along x; the ego drives it at ``speed`` m/s; agents follow 10 m behind."""
+    t = np.arange(steps) * 0.1
+    ego_xy = np.stack([speed * t, np.zeros(steps)], 1)
+    lanes = [np.array([[-20.0, 0.0], [40.0, 0.0]]), np.array([[40.0, 0.0], [100.0, 0.0]])]
+    xy = np.repeat(ego_xy[None] - [10.0, 0.0], agents, axis=0) + np.arange(agents)[:, None, None]
+    return Scenario(
+        scenario_id="toy",
+        source="test",
+        dt=0.1,
+        map=MapData(
+            lanes=lanes,
+            lane_width=np.array([3.5, 3.5]),
+            lane_successors=[[1], []],
+            lane_left=np.array([-1, -1]),
+            lane_right=np.array([-1, -1]),
+            lane_road=np.array([0, 1]),
+            lane_is_connector=np.array([False, False]),
+            dividers=[np.array([[-20.0, 1.75], [100.0, 1.75]])],
+            divider_solid=np.array([True]),
+            boundaries=[np.array([[-20.0, -1.75], [100.0, -1.75]])],
+            crossings=[],
+            drivable=[np.array([[-20.0, -1.75], [100.0, -1.75], [100.0, 1.75], [-20.0, 1.75]])],
+        ),
+        agents=Tracks(
+            xy=xy,
+            yaw=np.zeros((agents, steps)),
+            vel=np.tile([speed, 0.0], (agents, steps, 1)),
+            length=np.full(agents, 4.5),
+            width=np.full(agents, 1.9),
+            cls=np.zeros(agents, dtype=np.int64),
+            valid=np.ones((agents, steps), dtype=bool),
+            ids=[f"a{k}" for k in range(agents)],
+        ),
+        ego=EgoTrack(xy=ego_xy, yaw=np.zeros(steps), vel=np.tile([speed, 0.0], (steps, 1))),
+        route=Route(lanes=[0, 1], polyline=ego_xy[::10].copy()),
+        meta={"file": "toy.pkl"},
+    )
+
+
+def test_valid_scenario_passes_unchanged():
+    scn = make_scenario()
+    out = validate_scenario(scn)
+    np.testing.assert_array_equal(out.route.polyline, scn.route.polyline)
+    np.testing.assert_array_equal(out.agents.xy, scn.agents.xy)
+    assert out.meta["agent_steps_invalidated"] == 0 and out.meta["route_extended_m"] == 0.0
+
+
+def replace_map(scn: Scenario, **kw) -> Scenario:
+    return dataclasses.replace(scn, map=dataclasses.replace(scn.map, **kw))
+
+
+def replace_agents(scn: Scenario, **kw) -> Scenario:
+    return dataclasses.replace(scn, agents=dataclasses.replace(scn.agents, **kw))
+
+
+def replace_ego(scn: Scenario, **kw) -> Scenario:
+    return dataclasses.replace(scn, ego=dataclasses.replace(scn.ego, **kw))
+
+
+def replace_route(scn: Scenario, route: Route) -> Scenario:
+    return dataclasses.replace(scn, route=route)
+
+
+def nan_at(a: np.ndarray, index: tuple) -> np.ndarray:
+    a = np.array(a, dtype=np.float64)
+    a[index] = np.nan
+    return a
+
+
+BROKEN = {
+    "dt zero": (lambda s: dataclasses.replace(s, dt=0.0), "dt must be"),
+    "dt nan": (lambda s: dataclasses.replace(s, dt=float("nan")), "dt must be"),
+    "ego yaw nan": (lambda s: replace_ego(s, yaw=nan_at(s.ego.yaw, (3,))), "ego.yaw"),
+    "ego vel inf": (lambda s: replace_ego(s, vel=s.ego.vel + np.inf), "ego.vel"),
+    "ego yaw shape": (lambda s: replace_ego(s, yaw=s.ego.yaw[:-1]), "ego.yaw has shape"),
+    "ego size": (lambda s: replace_ego(s, width=0.0), "ego size"),
+    "no lanes": (lambda s: replace_map(s, lanes=[]), "no lanes"),
+    "1-point lane": (lambda s: replace_map(s, lanes=[s.map.lanes[0][:1], s.map.lanes[1]]), r"lane\[0\]"),
+    "nan lane": (lambda s: replace_map(s, lanes=[nan_at(s.map.lanes[0], (1, 0)), s.map.lanes[1]]), "lane"),
+    "successor range": (lambda s: replace_map(s, lane_successors=[[2], []]), "lane_successors"),
+    "successor count": (lambda s: replace_map(s, lane_successors=[[1]]), "lane_successors"),
+    "left range": (lambda s: replace_map(s, lane_left=np.array([-2, -1])), "lane_left"),
+    "width shape": (lambda s: replace_map(s, lane_width=np.array([3.5])), "lane_width"),
+    "width zero": (lambda s: replace_map(s, lane_width=np.array([3.5, 0.0])), "lane_width"),
+    "divider_solid": (lambda s: replace_map(s, divider_solid=np.array([True, False])), "divider_solid"),
+    "nan boundary": (lambda s: replace_map(s, boundaries=[nan_at(s.map.boundaries[0], (0, 1))]), "boundary"),
+    "agent xy shape": (lambda s: replace_agents(s, xy=s.agents.xy[:, :-1]), "agents.xy"),
+    "agent valid shape": (lambda s: replace_agents(s, valid=s.agents.valid[:1]), "agents.valid"),
+    "agent cls": (lambda s: replace_agents(s, cls=np.array([0, 4])), "agents.cls"),
+    "agent length": (lambda s: replace_agents(s, length=np.array([4.5, -1.0])), "agents.length"),
+    "agent ids": (lambda s: replace_agents(s, ids=["x"]), "agents.ids"),
+    "route nan": (
+        lambda s: dataclasses.replace(s, route=Route([0], nan_at(s.route.polyline, (2, 0)))),
+        "route",
+    ),
+    "route lanes": (lambda s: replace_route(s, Route([5], s.route.polyline)), "route.lanes"),
+    "short": (lambda s: make_scenario(steps=50), "shorter than 5.0 s"),
+    "never moves": (lambda s: make_scenario(speed=0.1), "never moves"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(BROKEN))
+def test_each_broken_invariant_raises_naming_file_and_scene(name):
+    breaker, pattern = BROKEN[name]
+    with pytest.raises(DataError, match=pattern) as info:
+        validate_scenario(breaker(make_scenario()))
+    assert str(info.value).startswith("toy.pkl [scene toy]: ")
+
+
+def test_exactly_min_duration_passes_and_file_argument_wins():
+    validate_scenario(make_scenario(steps=51))
+    with pytest.raises(DataError, match=r"^other\.pkl \[scene toy\]"):
+        validate_scenario(make_scenario(steps=51), file="other.pkl", min_duration_s=6.0)
+
+
+def test_nonfinite_agent_values_fallback():
+    scn = make_scenario()
+    valid = scn.agents.valid.copy()
+    valid[1, 40:] = False
+    xy = nan_at(scn.agents.xy, (0, 5, 0))  # valid step of agent 0
+    xy[1, 50, 1] = np.inf  # already invalid step of agent 1
+    yaw = nan_at(scn.agents.yaw, (0, 7))  # another valid step of agent 0
+    broken = replace_agents(scn, xy=xy, yaw=yaw, valid=valid)
+    out = validate_scenario(broken)
+    assert out.meta["agent_steps_invalidated"] == 2
+    expected = valid.copy()
+    expected[0, [5, 7]] = False
+    np.testing.assert_array_equal(out.agents.valid, expected)
+    assert np.isfinite(out.agents.xy).all() and np.isfinite(out.agents.yaw).all()
+    np.testing.assert_array_equal(out.agents.xy[expected], scn.agents.xy[expected])
+    assert np.isnan(broken.agents.xy[0, 5, 0])  # the input is not modified
+    again = validate_scenario(out)
+    assert again.meta["agent_steps_invalidated"] == 2
+
+
+def test_short_route_is_extended_along_its_last_heading():
+    scn = make_scenario()
+    route = Route(lanes=[0], polyline=np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [10.0, 10.0]]))
+    out = validate_scenario(dataclasses.replace(scn, route=route))
+    # 20 m long; the last distinct segment heads +y: 30 m more along +y
+    np.testing.assert_allclose(out.route.polyline[-1], [10.0, 40.0])
+    np.testing.assert_array_equal(out.route.polyline[:-1], route.polyline)
+    assert arc_length(out.route.polyline)[-1] == pytest.approx(50.0)
+    assert out.meta["route_extended_m"] == pytest.approx(30.0)
+    assert out.route.lanes == [0]
+    again = validate_scenario(out)
+    np.testing.assert_array_equal(again.route.polyline, out.route.polyline)
+    assert again.meta["route_extended_m"] == pytest.approx(30.0)
+    longer = validate_scenario(dataclasses.replace(scn, route=route), min_route_m=80.0)
+    np.testing.assert_allclose(longer.route.polyline[-1], [10.0, 70.0])
+
+
+def test_degenerate_route_raises():
+    scn = make_scenario()
+    route = Route(lanes=[], polyline=np.array([[3.0, 4.0], [3.0, 4.0]]))
+    with pytest.raises(DataError, match="fewer than 2 distinct points"):
+        validate_scenario(dataclasses.replace(scn, route=route))
