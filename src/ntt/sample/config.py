@@ -1,0 +1,76 @@
+"""Settings of the sample builder; Hydra configs under ``conf/`` set every field.
+
+Distances in meters, angles in radians, probabilities in [0, 1]. The defaults follow the paper
+where it speaks (BEV range, 20 points per map element, m = 10 navigation points at 5 m) and are
+the project's documented choices elsewhere.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from ntt.frames import BEV_X_RANGE, BEV_Y_RANGE, RASTER_RES
+
+
+@dataclass
+class MapElementConfig:
+    """Vectorized map elements (MapTR / VAD style, LaneGAP centerlines)."""
+
+    num_points: int = 20  # points per element after resampling (paper: 20)
+    dense_spacing: float = 1.0  # per-scenario resampling of every map polyline (m)
+    min_length: float = 1.0  # clipped pieces shorter than this are dropped (m)
+    max_centerlines: int = 40  # LaneGAP centerline elements kept per frame
+    max_elements: int = 100  # all classes together (the model's map queries); extra are dropped
+
+
+@dataclass
+class NavConfig:
+    """The navigation path: road-level, meter-level inaccurate, from the route only."""
+
+    num_points: int = 10  # m: points after the start point (paper: 10, i.e. 50 m)
+    spacing: float = 5.0  # resampling of the route (m, paper: 5)
+    simplify_tolerance: float = 1.0  # Douglas-Peucker tolerance (m)
+    road_centre: bool = True  # shift lane-level routes to the road centre where lane_road is known
+    road_half_width: float = 12.0  # lanes farther than this from a route point are not its road (m)
+    noise: bool = True  # master switch of the three errors below (False: the exact road path)
+    lateral_std: float = 1.0  # per-drive lateral bias, normal (m)
+    longitudinal_std: float = 2.0  # per-drive shift along the path, normal (m)
+    jitter_std: float = 0.5  # smooth lateral jitter, stationary std (m)
+    jitter_corr_length: float = 20.0  # jitter correlation exp(-d^2 / (2 l^2)) length l (m)
+    search_ahead: float = 100.0  # per frame, the nearest point is searched this far past the last match (m)
+
+
+@dataclass
+class RasterConfig:
+    """The sensor observation raster and its sensor effects (all off with ``noise = False``)."""
+
+    res: float = RASTER_RES  # raster cell (m); the shape follows from the BEV range
+    global_res: float = 0.25  # per-scenario static map grid (m)
+    line_width: float = 0.5  # drawn width of dividers and boundaries (m, rounded to global cells)
+    noise: bool = True  # master switch of the sensor effects below
+    occlusion: bool = True  # hide agent cells in the angular shadow of a nearer agent
+    miss_prob: float = 0.05  # an agent is missed in a frame with this probability
+    false_rate: float = 0.3  # mean number (Poisson) of false boxes per frame
+    false_size_min: float = 0.5  # false box side, uniform in [min, max] (m)
+    false_size_max: float = 2.0
+    position_std: float = 0.15  # agent box centre noise per frame, normal per axis (m)
+    worn_prob: float = 0.1  # a divider stretch is worn away (not drawn) with this probability
+    worn_stretch: float = 3.0  # length of a worn stretch (m)
+
+
+@dataclass
+class SampleConfig:
+    """Everything :func:`ntt.sample.builder.build_samples` needs."""
+
+    x_range: tuple[float, float] = BEV_X_RANGE  # ego-frame BEV range, longitudinal (m)
+    y_range: tuple[float, float] = BEV_Y_RANGE  # ego-frame BEV range, lateral (m)
+    ego_duplicate_radius: float = 0.5  # a track this close to the ego centre is the ego itself (m)
+    map: MapElementConfig = field(default_factory=MapElementConfig)
+    nav: NavConfig = field(default_factory=NavConfig)
+    raster: RasterConfig = field(default_factory=RasterConfig)
+
+    def __post_init__(self) -> None:
+        for name in ("x_range", "y_range"):
+            lo, hi = getattr(self, name)
+            if not lo < hi:
+                raise ValueError(f"{name} must be (low, high) with low < high, got {(lo, hi)}")

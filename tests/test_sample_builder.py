@@ -1,0 +1,141 @@
+"""build_samples: the Sample contract, key frames, ego and agent quantities in the ego frame."""
+
+import numpy as np
+import pytest
+from synthetic import DT, Mover, _seg, build, straight_road_scenario, turn_scenario
+
+from ntt.data.errors import DataError
+from ntt.data.scenario import PEDESTRIAN
+from ntt.sample.builder import build_samples, ego_status
+from ntt.sample.config import SampleConfig
+
+CONTRACT = {  # key: (shape with -1 for M / A, dtype), docs/architecture.md
+    "map_points": ((-1, 20, 2), np.float32),
+    "map_class": ((-1,), np.int64),
+    "agent_box": ((-2, 5), np.float32),
+    "agent_vel": ((-2, 2), np.float32),
+    "agent_class": ((-2,), np.int64),
+    "agent_future": ((-2, 6, 3), np.float32),
+    "agent_future_mask": ((-2, 6), np.bool_),
+    "ego_history": ((4, 3), np.float32),
+    "ego_future": ((6, 3), np.float32),
+    "ego_future_mask": ((6,), np.bool_),
+    "ego_status": ((3,), np.float32),
+    "command": ((), np.int64),
+    "turning": ((), np.bool_),
+    "nav_path": ((11, 2), np.float32),
+    "nav_error": ((3,), np.float32),
+    "raster": ((8, 120, 60), np.uint8),
+    "ego_size": ((2,), np.float32),
+    "meta": ((2,), np.int64),
+}
+
+
+def test_every_sample_follows_the_contract():
+    samples = build_samples(turn_scenario(), SampleConfig(), scenario_index=7, seed=1)
+    assert len(samples) == 31  # t0 = 15, 20, .., 165 of 200 steps: 3 key frames back, 6 ahead
+    assert [int(s["meta"][1]) for s in samples] == list(range(15, 170, 5))
+    for s in samples:
+        assert set(s) == set(CONTRACT)
+        sizes = {-1: len(s["map_class"]), -2: len(s["agent_class"])}
+        for key, (shape, dtype) in CONTRACT.items():
+            assert s[key].dtype == dtype, key
+            assert s[key].shape == tuple(sizes.get(d, d) for d in shape), key
+        assert s["meta"][0] == 7 and s["ego_future_mask"].all()
+        np.testing.assert_array_equal(s["ego_history"][-1], 0.0)
+        np.testing.assert_allclose(s["ego_size"], [4.084, 1.85])
+
+
+def test_key_frame_stride_must_match_half_a_second():
+    scn = straight_road_scenario()
+    scn.meta["keyframe_stride"] = 4
+    with pytest.raises(DataError, match=r"synthetic/straight \[scene straight\]: keyframe_stride 4"):
+        build_samples(scn, SampleConfig())
+    scn.meta["keyframe_stride"], scn.dt = 1, 0.5  # 2 Hz sources: every step is a key frame
+    assert [int(s["meta"][1]) for s in build_samples(scn, SampleConfig())] == list(range(3, 194))
+    with pytest.raises(ValueError, match="seed"):
+        build_samples(straight_road_scenario(), SampleConfig(), seed=-1)
+
+
+def test_ego_history_future_and_status_on_the_straight_road():
+    s = build_samples(straight_road_scenario(), SampleConfig())[0]  # 10 m/s east
+    np.testing.assert_allclose(
+        s["ego_future"], np.column_stack([np.arange(1, 7) * 5.0, np.zeros((6, 2))]), atol=1e-5
+    )
+    np.testing.assert_allclose(s["ego_history"][:, 0], [-15, -10, -5, 0], atol=1e-5)
+    np.testing.assert_allclose(s["ego_status"], [10.0, 0.0, 0.0], atol=1e-4)
+    assert s["command"] == 2 and not s["turning"]
+
+
+def test_ego_status_backward_differences_hand_worked():
+    t = np.arange(40) * DT
+    a, w = 2.0, 0.1  # constant acceleration from rest along x, constant yaw rate
+    scn = straight_road_scenario(T=40)
+    scn.ego.xy = np.column_stack([0.5 * a * t**2, np.zeros(40)])
+    scn.ego.yaw = w * t
+    s = 20
+    status = ego_status(scn.ego, s, DT)
+    v = a * (t[s] - DT / 2) * np.cos(w * t[s])  # mean speed over the last step, along the heading at t0
+    v_prev = a * (t[s - 1] - DT / 2) * np.cos(w * t[s - 1])
+    np.testing.assert_allclose(status, [v, (v - v_prev) / DT, w], rtol=1e-5)
+
+
+def test_agents_in_range_at_t0_only_and_never_the_ego():
+    base = straight_road_scenario(num_agents=0)
+    e_path = base.ego.xy[[0, -1]]
+
+    def lateral(dy: float) -> np.ndarray:
+        return _seg((-50, dy), (450, dy))
+
+    agents = [
+        Mover(e_path, 29.0, 10.0),  # 29 m ahead: in
+        Mover(e_path, 31.0, 10.0),  # 31 m ahead: out
+        Mover(lateral(14.5), 0.0, 10.0, cls=PEDESTRIAN),  # 50 m behind the ego start, 14.5 m left
+        Mover(lateral(-1.75 - 15.5), 50.0, 10.0),  # 15.5 m right: out
+        Mover(e_path, 0.0, 10.0, 4.084, 1.85),  # the ego itself, as some sources list it
+        Mover(lateral(-1.75 + 14.5), 50.0, 10.0, cls=PEDESTRIAN),  # 14.5 m left: in
+    ]
+    scn = build(base.map, Mover(e_path, 0.0, 10.0), agents, [0, 1, 2, 3, 4], 200, "range")
+    for s in build_samples(scn, SampleConfig()):
+        np.testing.assert_allclose(s["agent_box"][:, :2], [[29.0, 0.0], [0.0, 14.5]], atol=1e-4)
+        np.testing.assert_array_equal(s["agent_class"], [0, PEDESTRIAN])
+        np.testing.assert_allclose(s["agent_vel"], [[10.0, 0.0], [10.0, 0.0]], atol=1e-4)
+
+
+def test_agent_future_is_the_hand_computed_transform():
+    scn = turn_scenario()
+    k = np.arange(scn.num_steps)
+    scn.agents.xy[0] = np.column_stack([-5.0 + 0.2 * k / 10, 8.0 - 0.1 * k / 10])  # a hand-made track
+    scn.agents.yaw[0] = 0.3 + 0.01 * k
+    scn.agents.valid[0, 115] = False  # one future step missing
+    t0 = 95
+    (s,) = [s for s in build_samples(scn, SampleConfig()) if s["meta"][1] == t0]
+    ox, oy = scn.ego.xy[t0]
+    c, sn = np.cos(scn.ego.yaw[t0]), np.sin(scn.ego.yaw[t0])
+    assert 0.2 < scn.ego.yaw[t0] < 1.2  # in the turn: the rotation matters
+
+    def ego_frame(gx: float, gy: float) -> tuple[float, float]:
+        return c * (gx - ox) + sn * (gy - oy), -sn * (gx - ox) + c * (gy - oy)
+
+    dist = np.linalg.norm(s["agent_box"][:, :2] - ego_frame(-5.0 + 0.02 * t0, 8.0 - 0.01 * t0), axis=1)
+    row = int(np.argmin(dist))
+    assert dist[row] < 1e-4
+    for j in range(6):
+        t = t0 + 5 * (j + 1)
+        gx, gy = -5.0 + 0.02 * t, 8.0 - 0.01 * t
+        x, y = ego_frame(gx, gy)
+        dyaw = 0.3 + 0.01 * t - scn.ego.yaw[t0]
+        if t == 115:
+            assert not s["agent_future_mask"][row, j]
+            np.testing.assert_array_equal(s["agent_future"][row, j], 0.0)
+        else:
+            assert s["agent_future_mask"][row, j]
+            np.testing.assert_allclose(s["agent_future"][row, j], [x, y, dyaw], atol=1e-4)
+
+
+def test_turning_samples_get_the_left_command():
+    samples = build_samples(turn_scenario(), SampleConfig())
+    commands = [int(s["command"]) for s in samples]
+    assert commands[0] == 2 and 1 in commands and 0 not in commands
+    for s in samples:
+        assert s["turning"] == (np.abs(s["ego_future"][:, 1]).max() > 2.0)
