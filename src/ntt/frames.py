@@ -31,6 +31,11 @@ STEPS_PER_KEYFRAME = 5
 HISTORY_FRAMES = 4
 FUTURE_FRAMES = 6
 
+# BEV range (m) of the ego frame and the raster cell size (m); see the module docstring.
+BEV_X_RANGE = (-30.0, 30.0)
+BEV_Y_RANGE = (-15.0, 15.0)
+RASTER_RES = 0.5
+
 
 def wrap_angle(a: np.ndarray | float) -> np.ndarray:
     """Wrap angles (radians) to (-pi, pi]."""
