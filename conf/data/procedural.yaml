@@ -1,0 +1,42 @@
+# The embedded default data set: procedural towns (ntt.data.procedural), built into shards by
+# `ntt-data` and served by NTTDataModule (ntt-train instantiates this group). Data-set keys below
+# are read by ntt.data.sources (the one place where they become dataclasses); a section
+# (styles / traffic / sample) holds overrides of the dataclass defaults, any field may be set.
+_target_: ntt.data.datamodule.NTTDataModule
+# --- loading (not part of the cache's identity) ---
+data_dir: null                  # the cache folder with train/ val/ test/; null: <cache_root>/<name>-<hash8>
+batch_size: 32                  # samples per batch
+num_workers: 2                  # DataLoader worker processes (0: load in the main process)
+pin_memory: false               # page-locked batches (set true on a GPU)
+persistent_workers: false       # keep workers alive between epochs
+seed: ${oc.select:seed,0}       # seeds the training shuffle (the run's seed where there is one)
+verify: true                    # check every shard's sha256 against the manifest when a split opens
+# --- building (not part of the cache's identity) ---
+cache_root: ${paths.data_dir}   # where data sets live (conf/paths: <repo>/data)
+workers: null                   # scenario-building processes; null: every CPU of this process
+shard_size: 1024                # a shard is closed after the scenario that brings it to this many samples
+# --- the data set (hashed: a change rebuilds the split it affects) ---
+name: procedural                # names the cache folder <name>-<hash8>
+source: procedural              # procedural | scenarionet
+skip_bad: false                 # false: a scenario that fails (DataError) stops the build; true: skip it, listed in the manifest
+num_train: 240                  # scenarios per split (~34 key-frame samples each at 20 s); CPU quickstart size
+num_val: 32
+num_test: 48
+seed_base:                      # scenario i of a split uses seed seed_base[split] + i; the ranges must not overlap
+  train: 0
+  val: 1000000
+  test: 2000000
+styles:                         # TownStyle preset per split (ntt/data/procedural/style.py): default | heldout
+  train: default
+  val: default
+  test: heldout                 # test towns come from a style never seen in training
+traffic:                        # TrafficConfig overrides (ntt/data/procedural/style.py); e.g.
+  duration_s: 20.0              # scenario length (s)
+  num_vehicles: 40              # moving traffic vehicles
+  num_pedestrians: 30           # pedestrians
+sample:                         # SampleConfig overrides (ntt/sample/config.py): nested nav / raster / map
+  nav:
+    num_points: 10              # m: navigation points after the start point (paper: 10, 5 m apart)
+    noise: true                 # meter-level route error (lateral bias, shift, jitter); false: exact road path
+  raster:
+    noise: true                 # sensor effects (occlusion, misses, false boxes, position noise, worn paint)

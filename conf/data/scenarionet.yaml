@@ -1,0 +1,20 @@
+# Real scenes in ScenarioNet format (ntt.data.scenarionet): the .pkl files listed per split.
+# With the two nuScenes-mini scenes shipped in shared/ both are in `test` (~30 samples each):
+# there is nothing to train on, it is an evaluation / sanity set. Use: data=scenarionet.
+defaults:
+  - procedural                  # loading and building keys as conf/data/procedural.yaml
+  - _self_
+
+name: scenarionet               # names the cache folder <name>-<hash8>
+source: scenarionet             # read .pkl files instead of generating towns
+dir: ${oc.env:NTT_SHARED_DATA,../shared/data}/scenarionet_nuscenes_mini  # the .pkl folder; relative: to the repo root
+splits:                         # file names (in dir) per split
+  train: []
+  val: []
+  test: [scene-0061.pkl, scene-0103.pkl]
+reader: {}                      # ScenarioNetConfig overrides (ntt/data/scenarionet.py), e.g. default_lane_width_m
+num_train: null                 # (procedural only)
+num_val: null
+num_test: null
+styles: null                    # (procedural only)
+traffic: null                   # (procedural only)

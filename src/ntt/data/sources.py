@@ -1,0 +1,228 @@
+"""From the data config (``conf/data/*.yaml``) to the scenario jobs of a split.
+
+This is the ONE place where the Hydra data config becomes the dataclasses of the pipeline
+(:class:`~ntt.data.procedural.TownStyle`, ``TrafficConfig``, :class:`~ntt.sample.config.SampleConfig`):
+a yaml section holds overrides of the dataclass defaults, nested sections map to nested
+dataclasses, and an unknown key is an error.
+
+Sources
+    ``procedural``  ``num_<split>`` scenarios per split, seeds ``seed_base[split] + index``;
+                    the seed ranges of the splits must not overlap (disjoint worlds), and each
+                    split names its town style preset (``test``: the held-out style).
+    ``scenarionet`` the ``.pkl`` files listed per split under ``splits``, read from ``dir``
+                    (a relative ``dir`` is resolved against the repository root).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import ntt
+from ntt.data.errors import DataError
+from ntt.data.scenario import Scenario
+
+SPLITS = ("train", "val", "test")
+SOURCES = ("procedural", "scenarionet")
+REPO_ROOT = Path(ntt.__file__).resolve().parents[2]
+
+
+@dataclass(frozen=True)
+class ScenarioJob:
+    """One scenario of a split: where it comes from and the seed of its samples' noise."""
+
+    source: str
+    split: str
+    index: int  # scenario index in the split (Sample ``meta[0]``)
+    seed: int  # procedural world seed; also seeds the sample builder (navigation noise)
+    path: str = ""  # scenarionet: the .pkl file
+    style: Any = None  # procedural: TownStyle
+    traffic: Any = None  # procedural: TrafficConfig
+    reader: Any = None  # scenarionet: ScenarioNetConfig
+
+    @property
+    def name(self) -> str:
+        """What a DataError names as the file."""
+        return self.path or f"procedural seed {self.seed}"
+
+
+def make_scenario(job: ScenarioJob) -> Scenario:
+    """The (validated) Scenario of a job. Raises DataError naming the file and scene."""
+    from ntt.data.validate import validate_scenario
+
+    if job.source == "procedural":
+        from ntt.data.procedural import generate_scenario
+
+        scn = generate_scenario(job.seed, job.style, job.traffic)
+    else:
+        from ntt.data.scenarionet import read_scenarionet
+
+        scn = read_scenarionet(job.path, job.reader)
+    return validate_scenario(scn, file=job.name)  # a no-op copy where the reader validated
+
+
+def job_samples(job: ScenarioJob, sample_cfg: Any) -> list[dict]:
+    """The full pipeline of one job: scenario -> validated -> its Samples."""
+    from ntt.sample.builder import build_samples
+
+    scn = make_scenario(job)
+    try:
+        return build_samples(scn, sample_cfg, scenario_index=job.index, seed=job.seed)
+    except DataError as e:
+        if e.file:
+            raise
+        raise DataError(e.reason, file=job.name, scene=e.scene or scn.scenario_id) from e
+
+
+@dataclass
+class SplitPlan:
+    """Everything :func:`ntt.data.storage.build_split` needs to make one split."""
+
+    split: str
+    jobs: list[ScenarioJob]
+    sample_cfg: Any
+    identity: dict  # JSON: everything that decides the split's content; its hash keys the cache
+    skip_bad: bool = False
+    runner: Callable[[ScenarioJob, Any], list[dict]] = field(default=job_samples)
+
+
+def split_plan(cfg: Mapping, split: str) -> SplitPlan:
+    """The jobs of ``split`` (train | val | test) under the data config ``cfg``."""
+    cfg = plain_config(cfg)
+    if split not in SPLITS:
+        raise ValueError(f"unknown split {split!r}; expected one of {SPLITS}")
+    source = cfg.get("source")
+    sample_cfg = sample_config(cfg)
+    seed0 = int(cfg["seed_base"][split])
+    if source == "procedural":
+        _check_disjoint_seeds(cfg)
+        style, traffic = town_style(cfg, split), traffic_config(cfg)
+        n = int(cfg[f"num_{split}"])
+        jobs = [ScenarioJob(source, split, i, seed0 + i, style=style, traffic=traffic) for i in range(n)]
+        what = {"style": _jsonable(style), "traffic": _jsonable(traffic), "seeds": [seed0, n]}
+    elif source == "scenarionet":
+        root = scenarionet_dir(cfg)
+        files = [root / f for f in cfg["splits"][split]]
+        for f in files:
+            if not f.is_file():
+                raise ValueError(f"scenarionet split {split!r} lists {f}, which is not a file")
+        reader = reader_config(cfg)
+        jobs = [
+            ScenarioJob(source, split, i, seed0 + i, path=str(f), reader=reader) for i, f in enumerate(files)
+        ]
+        what = {
+            "files": [[f.name, f.stat().st_size] for f in files],
+            "seed_base": seed0,
+            "reader": _jsonable(reader),
+        }
+    else:
+        raise ValueError(f"unknown data source {source!r}; expected one of {SOURCES}")
+    identity = {
+        "source": source,
+        "split": split,
+        **what,
+        "sample": _jsonable(sample_cfg),
+        "skip_bad": bool(cfg.get("skip_bad", False)),
+        "ntt_version": ntt.__version__,
+    }
+    return SplitPlan(split, jobs, sample_cfg, identity, skip_bad=bool(cfg.get("skip_bad", False)))
+
+
+def dataset_dir(cfg: Mapping) -> Path:
+    """Default cache folder of a data config: ``<cache_root>/<name>-<hash8>``, where the hash
+    covers what every split shares (source, styles, traffic, sample config), not the counts: a
+    change of ``num_train`` rebuilds only the train split (its manifest no longer matches)."""
+    cfg = plain_config(cfg)
+    world = {k: v for k, v in cfg.items() if k in ("source", "styles", "traffic", "sample", "dir", "reader")}
+    world["sample"] = _jsonable(sample_config(cfg))
+    return Path(cfg["cache_root"]) / f"{cfg['name']}-{config_hash(world)[:8]}"
+
+
+def config_hash(identity: Mapping) -> str:
+    """sha256 (hex) of a JSON config, keys sorted."""
+    return hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()
+
+
+def scenarionet_dir(cfg: Mapping) -> Path:
+    path = Path(cfg["dir"]).expanduser()
+    return path if path.is_absolute() else (REPO_ROOT / path).resolve()
+
+
+def sample_config(cfg: Mapping) -> Any:
+    from ntt.sample.config import SampleConfig
+
+    return from_overrides(SampleConfig(), cfg.get("sample") or {}, "sample")
+
+
+def town_style(cfg: Mapping, split: str) -> Any:
+    from ntt.data.procedural import TownStyle
+
+    presets = {"default": TownStyle.default, "heldout": TownStyle.heldout}
+    name = cfg["styles"][split]
+    if name not in presets:
+        raise ValueError(f"styles.{split} = {name!r}; expected one of {sorted(presets)}")
+    return presets[name]()
+
+
+def traffic_config(cfg: Mapping) -> Any:
+    from ntt.data.procedural import TrafficConfig
+
+    return from_overrides(TrafficConfig(), cfg.get("traffic") or {}, "traffic")
+
+
+def reader_config(cfg: Mapping) -> Any:
+    from ntt.data.scenarionet import ScenarioNetConfig
+
+    return from_overrides(ScenarioNetConfig(), cfg.get("reader") or {}, "reader")
+
+
+def from_overrides(default: Any, overrides: Mapping, where: str) -> Any:
+    """A copy of the dataclass instance ``default`` with ``overrides`` applied; a nested
+    mapping overrides a nested dataclass, a list becomes a tuple where the default is one."""
+    fields = {f.name for f in dataclasses.fields(default)}
+    changes = {}
+    for key, value in overrides.items():
+        if key not in fields:
+            raise ValueError(f"unknown key {where}.{key}; expected one of {sorted(fields)}")
+        current = getattr(default, key)
+        if dataclasses.is_dataclass(current) and isinstance(value, Mapping):
+            value = from_overrides(current, value, f"{where}.{key}")
+        elif isinstance(current, tuple) and isinstance(value, list):
+            value = tuple(value)
+        changes[key] = value
+    return dataclasses.replace(default, **changes)
+
+
+def _check_disjoint_seeds(cfg: Mapping) -> None:
+    ranges = sorted(
+        (int(cfg["seed_base"][s]), int(cfg["seed_base"][s]) + int(cfg[f"num_{s}"]), s) for s in SPLITS
+    )
+    for (_, end, a), (start, _, b) in zip(ranges, ranges[1:], strict=False):
+        if start < end:
+            raise ValueError(f"seed ranges of splits {a} and {b} overlap; raise seed_base.{b}")
+
+
+def _jsonable(obj: Any) -> Any:
+    if dataclasses.is_dataclass(obj):
+        return {f.name: _jsonable(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, Mapping):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_jsonable(v) for v in obj]
+    if hasattr(obj, "tolist"):  # numpy scalars / arrays
+        return obj.tolist()
+    return obj
+
+
+def plain_config(cfg: Mapping) -> dict:
+    """A DictConfig or mapping (possibly holding DictConfigs) -> a plain, resolved dict."""
+    from omegaconf import DictConfig, OmegaConf
+
+    return OmegaConf.to_container(
+        cfg if isinstance(cfg, DictConfig) else OmegaConf.create(dict(cfg)), resolve=True
+    )

@@ -1,0 +1,137 @@
+"""A BEV picture of one Sample (matplotlib's Agg canvas): what the model sees and what it must output.
+
+Drawn in the ego frame with **x up and y left** (the raster convention: the ego faces up, the
+left of the car is on the left of the picture); picture axes are (-y, x) in meters.
+
+Layers: the raster channels as background (drivable grey, crossings pale green, dividers and
+boundaries dark, agent occupancy tinted light -> dark blue from t0 - 1.5 s to t0), the map
+elements by class (centerlines dashed), agent boxes with their futures, the ego box, the ego's
+past (grey) and ground-truth future (green), and the navigation path (magenta points + line).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Polygon
+
+from ntt.data.scenario import AGENT_CLASSES
+from ntt.data.stats import COMMANDS
+from ntt.frames import BEV_X_RANGE, BEV_Y_RANGE
+
+MAP_STYLE = {  # map_class -> (name, colour, line style)
+    0: ("divider", "#e69f00", "-"),
+    1: ("boundary", "#d62728", "-"),
+    2: ("crossing", "#2ca02c", "-"),
+    3: ("centerline", "#1f77b4", "--"),
+}
+AGENT_COLOURS = ("#1f4e9c", "#9467bd", "#17becf", "#7f7f7f")  # by AGENT_CLASSES index
+OCCUPANCY_TINTS = np.array([[0.70, 0.80, 0.95], [0.50, 0.65, 0.90], [0.30, 0.45, 0.80], [0.10, 0.20, 0.60]])
+
+
+def render_sample(sample: dict, path: str | Path, title: str | None = None, dpi: int = 110) -> Path:
+    """Draw ``sample`` (a Sample dict, numpy or torch; padded keys are cut by ``map_mask`` /
+    ``agent_mask`` where present) to the PNG ``path``; returns the path. ``title`` is put before
+    the default title (scenario, step, speed, command)."""
+    s = {k: np.asarray(v.detach().cpu() if hasattr(v, "detach") else v) for k, v in sample.items()}
+    fig = Figure(figsize=(4.8, 8.6))  # no pyplot: Agg canvas, no global state, no backend switch
+    ax = fig.subplots()
+    if "raster" in s:
+        ax.imshow(
+            raster_rgb(s["raster"]), extent=(-BEV_Y_RANGE[1], -BEV_Y_RANGE[0], *BEV_X_RANGE), origin="upper"
+        )
+    keep_map = s.get("map_mask", np.ones(len(s["map_class"]), bool))
+    for pts, cls in zip(s["map_points"][keep_map], s["map_class"][keep_map], strict=True):
+        _, colour, style = MAP_STYLE[int(cls)]
+        ax.plot(-pts[:, 1], pts[:, 0], style, color=colour, lw=1.3, alpha=0.9)
+    keep = s.get("agent_mask", np.ones(len(s["agent_class"]), bool))
+    for box, cls, fut, fmask in zip(
+        s["agent_box"][keep],
+        s["agent_class"][keep],
+        s["agent_future"][keep],
+        s["agent_future_mask"][keep],
+        strict=True,
+    ):
+        colour = AGENT_COLOURS[int(cls)]
+        ax.add_patch(Polygon(_plot(box_corners(box)), closed=True, fc=colour, ec="black", lw=0.5, alpha=0.75))
+        f = fut[fmask.astype(bool)]
+        ax.plot(-f[:, 1], f[:, 0], ".-", color=colour, ms=2.5, lw=0.8)
+    ego_box = np.array([0.0, 0.0, *s["ego_size"], 0.0])
+    ax.add_patch(Polygon(_plot(box_corners(ego_box)), closed=True, fc="#2ca02c", ec="black", lw=0.8))
+    hist = s["ego_history"]
+    ax.plot(-hist[:, 1], hist[:, 0], "o-", color="0.35", ms=3, lw=1.2)
+    fut = s["ego_future"][s["ego_future_mask"].astype(bool)]
+    ax.plot(-fut[:, 1], fut[:, 0], "o-", color="#00a000", ms=3.5, lw=1.8)
+    nav = s["nav_path"]
+    ax.plot(-nav[:, 1], nav[:, 0], "-", color="#e377c2", lw=1.2)
+    ax.plot(-nav[:, 1], nav[:, 0], "o", color="#e377c2", ms=3, mfc="none")
+    ax.set_xlim(-BEV_Y_RANGE[1], -BEV_Y_RANGE[0])
+    ax.set_ylim(*BEV_X_RANGE)
+    ax.set_aspect("equal")
+    ax.set_xlabel("-y (m, left of the ego on the left)")
+    ax.set_ylabel("x (m, forward)")
+    ax.set_title(" | ".join(p for p in (title, _default_title(s)) if p), fontsize=7)
+    fig.legend(handles=_legend(), loc="lower center", ncol=4, fontsize=6, frameon=False)
+    fig.tight_layout(rect=(0, 0.08, 1, 1))
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=dpi)
+    return path
+
+
+def raster_rgb(raster: np.ndarray) -> np.ndarray:
+    """The (8, H, W) raster (uint8 0..255 or float 0..1) as an (H, W, 3) float RGB picture."""
+    r = raster.astype(np.float32) / (255.0 if raster.dtype == np.uint8 else 1.0)
+    img = np.ones((*r.shape[1:], 3), np.float32)
+    layers = [
+        (r[0], (0.80, 0.80, 0.80)),  # drivable
+        (r[3], (0.75, 0.90, 0.75)),  # crossings
+        (r[1], (0.45, 0.45, 0.45)),  # dividers
+        (r[2], (0.15, 0.15, 0.15)),  # boundaries
+        *[(r[4 + k], tuple(OCCUPANCY_TINTS[k])) for k in range(4)],  # agents, oldest first
+    ]
+    for alpha, colour in layers:
+        img = img * (1.0 - alpha[..., None]) + alpha[..., None] * np.asarray(colour, np.float32)
+    return img
+
+
+def box_corners(box: np.ndarray) -> np.ndarray:
+    """Corners (4, 2) in the ego frame of a box (x, y, length, width, yaw)."""
+    x, y, length, width, yaw = (float(v) for v in box[:5])
+    local = np.array([[1, 1], [1, -1], [-1, -1], [-1, 1]]) * [length / 2, width / 2]
+    c, s = np.cos(yaw), np.sin(yaw)
+    return local @ np.array([[c, s], [-s, c]]) + [x, y]
+
+
+def _plot(xy: np.ndarray) -> np.ndarray:
+    """Ego-frame points (N, 2) -> picture coordinates (-y, x)."""
+    return np.stack([-xy[:, 1], xy[:, 0]], axis=-1)
+
+
+def _default_title(s: dict) -> str:
+    parts = []
+    if "meta" in s:
+        parts.append(f"scenario {int(s['meta'][0])} step {int(s['meta'][1])}")
+    if "ego_status" in s:
+        parts.append(f"v {float(s['ego_status'][0]):.1f} m/s")
+    if "command" in s:
+        turning = " turning" if "turning" in s and bool(s["turning"]) else ""
+        parts.append(f"[LEAK] {COMMANDS.get(int(s['command']), '?')}{turning}")
+    return " | ".join(parts)
+
+
+def _legend() -> list[Line2D]:
+    handles = [Line2D([], [], color=c, ls=st, label=n) for n, c, st in MAP_STYLE.values()]
+    handles += [
+        Line2D([], [], color=c, marker="s", ls="", label=n)
+        for n, c in zip(AGENT_CLASSES, AGENT_COLOURS, strict=True)
+    ]
+    handles += [
+        Line2D([], [], color="0.35", marker="o", label="ego past"),
+        Line2D([], [], color="#00a000", marker="o", label="ego future (GT)"),
+        Line2D([], [], color="#e377c2", marker="o", mfc="none", label="navigation path"),
+    ]
+    return handles

@@ -1,0 +1,254 @@
+"""Shards, manifest and cache: round trip, reuse vs rebuild, every corruption, bad scenarios."""
+
+from __future__ import annotations
+
+import json
+import logging
+
+import numpy as np
+import pytest
+
+from ntt.data.dataset import ShardDataset
+from ntt.data.errors import CacheError, DataError
+from ntt.data.shards import pack_samples, write_shard
+from ntt.data.sources import ScenarioJob, SplitPlan
+from ntt.data.storage import MANIFEST, build_split, ensure_split, file_sha256, read_manifest
+
+BAD_SEED = 13  # fake_runner fails on this seed, as a broken scenario file would
+
+
+def fake_sample(rng: np.random.Generator, M: int, A: int, meta: tuple[int, int] = (0, 0)) -> dict:
+    """A Sample dict with the keys, shapes and dtypes of docs/architecture.md, random values."""
+    f32 = np.float32
+    return {
+        "map_points": rng.normal(size=(M, 20, 2)).astype(f32),
+        "map_class": rng.integers(0, 4, M).astype(np.int64),
+        "agent_box": rng.normal(size=(A, 5)).astype(f32),
+        "agent_vel": rng.normal(size=(A, 2)).astype(f32),
+        "agent_class": rng.integers(0, 4, A).astype(np.int64),
+        "agent_future": rng.normal(size=(A, 6, 3)).astype(f32),
+        "agent_future_mask": np.asfortranarray(rng.random((A, 6)) > 0.3),  # as a transpose gives: F order
+        "ego_history": rng.normal(size=(4, 3)).astype(f32),
+        "ego_future": rng.normal(size=(6, 3)).astype(f32),
+        "ego_future_mask": rng.random(6) > 0.2,
+        "ego_status": rng.normal(size=3).astype(f32),
+        "command": np.array(rng.integers(0, 3), dtype=np.int64),
+        "turning": np.array(rng.random() > 0.5),
+        "nav_path": rng.normal(size=(11, 2)).astype(f32),
+        "nav_error": rng.normal(size=3).astype(f32),
+        "raster": (rng.random((8, 120, 60)) > 0.9).astype(np.uint8) * 255,
+        "ego_size": np.array([4.084, 1.85], dtype=f32),
+        "meta": np.array(meta, dtype=np.int64),
+    }
+
+
+def fake_runner(job: ScenarioJob, sample_cfg: object) -> list[dict]:
+    """1-3 samples per scenario with 0-5 map elements and 0-4 agents, deterministic in the seed."""
+    if job.seed == BAD_SEED:
+        raise DataError("lane 3 has a single point", file=f"fake_{job.seed}.pkl", scene=f"scene-{job.seed}")
+    rng = np.random.default_rng(job.seed)
+    return [
+        fake_sample(rng, int(rng.integers(0, 6)), int(rng.integers(0, 5)), (job.index, k))
+        for k in range(1 + job.seed % 3)
+    ]
+
+
+def fake_plan(n: int, seed0: int = 0, tag: str = "a", skip_bad: bool = False) -> SplitPlan:
+    jobs = [ScenarioJob("procedural", "train", i, seed0 + i) for i in range(n)]
+    identity = {"fake": tag, "seeds": [seed0, n], "skip_bad": skip_bad}
+    return SplitPlan("train", jobs, None, identity, skip_bad=skip_bad, runner=fake_runner)
+
+
+def expected(plan: SplitPlan) -> list[dict]:
+    return [s for job in plan.jobs if job.seed != BAD_SEED for s in fake_runner(job, None)]
+
+
+def assert_same(read: dict, written: dict) -> None:
+    assert sorted(read) == sorted(written)
+    for k, v in written.items():
+        assert read[k].dtype == v.dtype, k
+        assert read[k].shape == v.shape, k
+        np.testing.assert_array_equal(read[k], v, err_msg=k)
+
+
+@pytest.fixture
+def built(tmp_path):
+    plan = fake_plan(8)
+    build_split(plan, tmp_path / "train", workers=1, shard_size=4, progress=False)
+    return plan, tmp_path / "train"
+
+
+def test_round_trip_every_key_dtype_and_shape(built):
+    plan, split_dir = built
+    ds = ShardDataset(split_dir)
+    want = expected(plan)
+    assert len(ds) == len(want) == sum(1 + i % 3 for i in range(8))
+    for i, w in enumerate(want):
+        assert_same(ds[i], w)
+    assert_same(ds[-1], want[-1])
+    with pytest.raises(IndexError):
+        ds[len(want)]
+
+
+def test_manifest_counts_checksums_and_whole_scenarios(built):
+    plan, split_dir = built
+    m = read_manifest(split_dir)
+    assert m["num_scenarios"] == 8 and m["num_samples"] == len(expected(plan))
+    assert len(m["shards"]) > 1
+    per_scenario = [1 + i % 3 for i in range(8)]
+    done = 0
+    for shard in m["shards"]:
+        # a shard closes after the scenario that brings it to >= shard_size samples
+        assert shard["samples"] == sum(per_scenario[done : done + shard["scenarios"]])
+        done += shard["scenarios"]
+        path = split_dir / shard["file"]
+        assert shard["size"] == path.stat().st_size and shard["sha256"] == file_sha256(path)
+    assert m["keys"]["raster"] == ["|u1", [8, 120, 60]] and m["keys"]["map_points"] == ["<f4", [20, 2]]
+    assert m["skipped"] == [] and m["split"] == "train" and m["ntt_version"]
+
+
+def test_parallel_build_equals_serial(tmp_path):
+    plan = fake_plan(6)
+    build_split(plan, tmp_path / "a", workers=1, shard_size=3, progress=False)
+    build_split(plan, tmp_path / "b", workers=2, shard_size=3, progress=False)
+    ma, mb = read_manifest(tmp_path / "a"), read_manifest(tmp_path / "b")
+    assert [s["sha256"] for s in ma["shards"]] == [s["sha256"] for s in mb["shards"]]
+
+
+def test_cache_reused_when_config_matches_rebuilt_when_not(built, caplog):
+    plan, split_dir = built
+    before = {p.name: p.stat().st_mtime_ns for p in split_dir.iterdir()}
+    with caplog.at_level(logging.INFO, logger="ntt.data.storage"):
+        ensure_split(plan, split_dir, workers=1, shard_size=4, progress=False)
+    assert "reusing cache" in caplog.text
+    assert {p.name: p.stat().st_mtime_ns for p in split_dir.iterdir()} == before
+    caplog.clear()
+    changed = fake_plan(5, tag="b")
+    with caplog.at_level(logging.INFO, logger="ntt.data.storage"):
+        m = ensure_split(changed, split_dir, workers=1, shard_size=4, progress=False)
+    assert "rebuilding cache" in caplog.text and "fake, seeds" in caplog.text
+    assert m["num_scenarios"] == 5 and len(ShardDataset(split_dir)) == len(expected(changed))
+
+
+def _first_shard(split_dir):
+    return split_dir / read_manifest(split_dir)["shards"][0]["file"]
+
+
+def test_truncated_shard_raises_naming_it(built):
+    plan, split_dir = built
+    shard = _first_shard(split_dir)
+    shard.write_bytes(shard.read_bytes()[:-100])
+    for check in (lambda: ShardDataset(split_dir), lambda: ensure_split(plan, split_dir, progress=False)):
+        with pytest.raises(CacheError, match="truncated") as err:
+            check()
+        assert err.value.file == str(shard)
+    with pytest.raises(CacheError) as err:  # unverified: the zip itself is unreadable
+        ShardDataset(split_dir, verify=False)[0]
+    assert err.value.file == str(shard)
+
+
+def test_flipped_byte_raises_checksum_mismatch(built):
+    _, split_dir = built
+    shard = _first_shard(split_dir)
+    data = bytearray(shard.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    shard.write_bytes(bytes(data))
+    with pytest.raises(CacheError, match="checksum") as err:
+        ShardDataset(split_dir)
+    assert err.value.file == str(shard)
+
+
+def test_deleted_shard_raises(built):
+    _, split_dir = built
+    shard = _first_shard(split_dir)
+    shard.unlink()
+    with pytest.raises(CacheError, match="missing") as err:
+        ShardDataset(split_dir)
+    assert err.value.file == str(shard)
+
+
+@pytest.mark.parametrize(
+    ("edit", "match"),
+    [
+        (lambda m: m.update(num_samples=m["num_samples"] + 1), "do not add up"),
+        (lambda m: m["config"].update(fake="z"), "config does not match"),
+        (lambda m: m["shards"][0].update(size=m["shards"][0]["size"] + 1), "truncated"),
+        (lambda m: m.pop("shards"), "lacks"),
+    ],
+)
+def test_edited_manifest_raises(built, edit, match):
+    plan, split_dir = built
+    path = split_dir / MANIFEST
+    manifest = json.loads(path.read_text())
+    edit(manifest)
+    path.write_text(json.dumps(manifest))
+    with pytest.raises(CacheError, match=match):
+        ensure_split(plan, split_dir, progress=False)
+
+
+def test_unparseable_or_missing_manifest_raises(built):
+    _, split_dir = built
+    (split_dir / MANIFEST).write_text("{not json")
+    with pytest.raises(CacheError, match="unreadable manifest"):
+        ShardDataset(split_dir)
+    (split_dir / MANIFEST).unlink()
+    with pytest.raises(CacheError, match="no manifest"):
+        ShardDataset(split_dir)
+
+
+def test_shard_missing_a_key_raises(built):
+    _, split_dir = built
+    path = split_dir / MANIFEST
+    manifest = json.loads(path.read_text())
+    entry = manifest["shards"][0]
+    ds = ShardDataset(split_dir)
+    samples = [{k: np.array(v) for k, v in ds[i].items() if k != "nav_path"} for i in range(entry["samples"])]
+    shard = split_dir / entry["file"]
+    write_shard(shard, samples)
+    entry.update(size=shard.stat().st_size, sha256=file_sha256(shard))  # checksums fixed up
+    path.write_text(json.dumps(manifest))
+    with pytest.raises(CacheError, match="missing key 'nav_path'") as err:
+        ShardDataset(split_dir)[0]
+    assert err.value.file == str(shard)
+
+
+def test_bad_scenario_stops_the_build_naming_file_and_scene(tmp_path):
+    plan = fake_plan(4, seed0=11)  # seeds 11..14, 13 is bad
+    for workers in (1, 2):
+        with pytest.raises(DataError, match=r"fake_13.pkl \[scene scene-13\]: lane 3") as err:
+            build_split(plan, tmp_path / "train", workers=workers, progress=False)
+        assert err.value.file == "fake_13.pkl" and err.value.scene == "scene-13"
+        assert list(tmp_path.iterdir()) == []  # no half-built cache left behind
+
+
+def test_skip_bad_records_the_scenario_in_the_manifest(tmp_path):
+    plan = fake_plan(4, seed0=11, skip_bad=True)
+    m = build_split(plan, tmp_path / "train", workers=2, progress=False)
+    assert m["skipped"] == [
+        {"file": "fake_13.pkl", "scene": "scene-13", "reason": "lane 3 has a single point"}
+    ]
+    assert m["num_scenarios"] == 3
+    ds = ShardDataset(tmp_path / "train")
+    want = expected(plan)
+    assert len(ds) == len(want)
+    for i, w in enumerate(want):
+        assert_same(ds[i], w)
+
+
+def test_refuses_to_overwrite_a_folder_that_is_not_a_cache(tmp_path):
+    (tmp_path / "train").mkdir()
+    (tmp_path / "train" / "notes.txt").write_text("mine")
+    with pytest.raises(CacheError, match="refusing"):
+        build_split(fake_plan(2), tmp_path / "train", workers=1, progress=False)
+    assert (tmp_path / "train" / "notes.txt").read_text() == "mine"
+
+
+def test_pack_rejects_inconsistent_samples():
+    rng = np.random.default_rng(0)
+    s = fake_sample(rng, 3, 2)
+    with pytest.raises(ValueError, match="ragged map keys disagree"):
+        pack_samples([{**s, "map_class": s["map_class"][:2]}])
+    with pytest.raises(ValueError, match="keys"):
+        pack_samples([s, {k: v for k, v in s.items() if k != "meta"}])
+    with pytest.raises(ValueError, match="different shapes"):
+        pack_samples([s, {**s, "nav_path": s["nav_path"][:5]}])
