@@ -1,0 +1,17 @@
+# DETR-style agent decoder + VAD-style interaction and motion head (CPU default size)
+# -> agent_logits, agent_box, agent_vel, E_A, motion_modes, motion_scores.
+# Paper-size variant: model/agent_decoder=detr_paper.
+_target_: ntt.model.agent_decoder.AgentDecoder  # the class
+dim: 64                         # token width D; must equal the encoder's
+num_queries: 32                 # Q_a agent queries (paper: 300)
+num_classes: 4                  # vehicle, pedestrian, cyclist, obstacle (+ no-object logit)
+num_layers: 2                   # detection decoder layers (paper: 6)
+num_interaction_layers: 1       # agent-agent + agent-map layers producing E_A
+num_heads: 4                    # attention heads
+ffn_dim: 128                    # FFN hidden width
+dropout: 0.0                    # dropout in attention / FFN
+num_modes: 6                    # N_a motion modes per agent
+future_steps: 6                 # motion steps (0.5 s apart, 3 s)
+pos_scale: 1.0                  # sine encoding of positions: highest frequency 1 / pos_scale rad per meter
+x_range: [-30.0, 30.0]          # BEV range (m): box centres are a sigmoid over it, longitudinal
+y_range: [-15.0, 15.0]          # BEV range (m), lateral

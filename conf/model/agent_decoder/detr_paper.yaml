@@ -1,0 +1,15 @@
+# Agent decoder at paper size (VAD / NTT: 300 queries, 6 layers, D = 256).
+_target_: ntt.model.agent_decoder.AgentDecoder  # the class
+dim: 256                        # token width D; must equal the encoder's
+num_queries: 300                # Q_a agent queries
+num_classes: 4                  # vehicle, pedestrian, cyclist, obstacle (+ no-object logit)
+num_layers: 6                   # detection decoder layers
+num_interaction_layers: 1       # agent-agent + agent-map layers producing E_A (VAD: 1)
+num_heads: 8                    # attention heads
+ffn_dim: 512                    # FFN hidden width
+dropout: 0.1                    # dropout in attention / FFN
+num_modes: 6                    # N_a motion modes per agent
+future_steps: 6                 # motion steps (0.5 s apart, 3 s)
+pos_scale: 1.0                  # sine encoding of positions: highest frequency 1 / pos_scale rad per meter
+x_range: [-30.0, 30.0]          # BEV range (m): box centres are a sigmoid over it, longitudinal
+y_range: [-15.0, 15.0]          # BEV range (m), lateral

@@ -1,0 +1,12 @@
+# Raster scene encoder (CPU default size): ResNet-style CNN over the 8-channel sensor raster,
+# 120 x 60 cells -> 15 x 8 = 120 BEV tokens. Paper-size variant: model/encoder=bev_raster_paper.
+_target_: ntt.model.encoder.BEVRasterEncoder  # the class
+in_channels: 8                  # raster channels: drivable, dividers, boundaries, crossings, 4 occupancy frames
+dim: 64                         # token width D; must equal the decoders' and the planner's dim
+widths: [32, 64, 64]            # channels of each ResNet stage
+strides: [2, 2, 1]              # stride of each stage's first block (total stride = stem_stride * product = 8)
+blocks_per_stage: 1             # BasicBlocks per stage
+stem_stride: 2                  # stride of the 3x3 stem convolution
+pos_scale: 1.0                  # sine positional encoding: highest frequency 1 / pos_scale rad per meter
+x_range: [-30.0, 30.0]          # BEV range covered by the raster, longitudinal (m, ego frame)
+y_range: [-15.0, 15.0]          # BEV range covered by the raster, lateral (m, ego frame)

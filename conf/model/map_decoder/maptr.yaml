@@ -1,0 +1,17 @@
+# MapTR-style map decoder (CPU default size): Q_m instance x point queries, decoupled
+# self-attention, cross-attention to the BEV tokens -> map_logits, map_points, E_M.
+# Paper-size variant: model/map_decoder=maptr_paper.
+_target_: ntt.model.map_decoder.MapDecoder  # the class
+dim: 64                         # token width D; must equal the encoder's
+num_queries: 32                 # Q_m map instance queries (paper: 100)
+num_points: 20                  # points per decoded element (the Sample's 20)
+points_per_query: 4             # consecutive points regressed by one point query (1 = MapTR; 4 = 4x fewer tokens on CPU)
+num_classes: 4                  # divider, boundary, crossing, centerline (+ no-object logit)
+num_layers: 2                   # decoder layers (paper: 6)
+num_heads: 4                    # attention heads
+ffn_dim: 128                    # FFN hidden width
+dropout: 0.0                    # dropout in attention / FFN
+iterative_refine: true          # per-layer reference-point refinement (false: one point head after the last layer)
+pos_scale: 1.0                  # sine encoding of reference points: highest frequency 1 / pos_scale rad per meter
+x_range: [-30.0, 30.0]          # BEV range (m): points are a sigmoid over it, longitudinal
+y_range: [-15.0, 15.0]          # BEV range (m), lateral

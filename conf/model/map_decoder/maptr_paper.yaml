@@ -1,0 +1,15 @@
+# MapTR-style map decoder at paper size (VAD / NTT: 100 instances x 20 points, 6 layers, D = 256).
+_target_: ntt.model.map_decoder.MapDecoder  # the class
+dim: 256                        # token width D; must equal the encoder's
+num_queries: 100                # Q_m map instance queries
+num_points: 20                  # points per decoded element (the Sample's 20)
+points_per_query: 1             # one query per point (MapTR)
+num_classes: 4                  # divider, boundary, crossing, centerline (+ no-object logit)
+num_layers: 6                   # decoder layers
+num_heads: 8                    # attention heads
+ffn_dim: 512                    # FFN hidden width
+dropout: 0.1                    # dropout in attention / FFN
+iterative_refine: true          # per-layer reference-point refinement
+pos_scale: 1.0                  # sine encoding of reference points: highest frequency 1 / pos_scale rad per meter
+x_range: [-30.0, 30.0]          # BEV range (m): points are a sigmoid over it, longitudinal
+y_range: [-15.0, 15.0]          # BEV range (m), lateral

@@ -1,0 +1,73 @@
+"""L_agent (detection part): DETR-style agent detection loss on the shared agent assignment.
+
+Sub-terms (each times its weight; defaults follow VAD: cls 2.0, box 0.25):
+``agent_cls``  softmax focal loss over all queries (unmatched -> no-object) / #matched;
+``agent_box``  L1 of (x, y, length, width) in meters and (sin yaw, cos yaw), summed over the 6
+               components, mean over matched queries (sin / cos make yaw errors wrap-free);
+``agent_vel``  L1 of (vx, vy) in m/s, summed, mean over matched queries.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor
+
+from ntt.losses.base import LossTerm
+from ntt.losses.focal import no_object_weights, softmax_focal_loss
+from ntt.losses.matching import AgentMatcher, agent_assignment, class_targets, gather_matched
+
+
+def box_features(box: Tensor) -> Tensor:
+    """Boxes (..., 5) x, y, length, width, yaw -> (..., 6) x, y, length, width, sin yaw, cos yaw."""
+    return torch.cat([box[..., :4], box[..., 4:5].sin(), box[..., 4:5].cos()], dim=-1)
+
+
+class AgentDetectionLoss(LossTerm):
+    """Agent detection loss -> {"agent_cls", "agent_box", "agent_vel"}.
+
+    Args:
+        num_classes: agent classes C (logits have C + 1, last = no-object).
+        cls_weight, box_weight, vel_weight: sub-term weights.
+        gamma: focal gamma; no_object_weight: focal weight of the no-object class.
+        matcher: the agent matching cost (shared with :class:`MotionLoss`; default AgentMatcher()).
+    """
+
+    name = "agent"
+
+    def __init__(
+        self,
+        num_classes: int = 4,
+        cls_weight: float = 2.0,
+        box_weight: float = 0.25,
+        vel_weight: float = 0.25,
+        gamma: float = 2.0,
+        no_object_weight: float = 1.0,
+        matcher: AgentMatcher | None = None,
+    ):
+        super().__init__()
+        self.num_classes, self.gamma, self.no_object_weight = num_classes, gamma, no_object_weight
+        self.cls_weight, self.box_weight, self.vel_weight = cls_weight, box_weight, vel_weight
+        self.matcher = matcher or AgentMatcher()
+
+    def forward(self, outputs: dict[str, Tensor], batch: dict[str, Tensor]) -> dict[str, Tensor]:
+        logits = outputs["agent_logits"]
+        if logits.shape[-1] != self.num_classes + 1:
+            raise ValueError(f"agent_logits has {logits.shape[-1]} classes, expected {self.num_classes} + 1")
+        assign = agent_assignment(outputs, batch, self.matcher)
+        num_matched = max(int((assign >= 0).sum()), 1)
+
+        target = class_targets(assign, batch["agent_class"], self.num_classes)
+        weight = no_object_weights(self.num_classes, self.no_object_weight, logits.device)
+        cls_loss = softmax_focal_loss(logits, target, self.gamma, weight).sum() / num_matched
+
+        bq, gt_box = gather_matched(batch["agent_box"], assign)
+        _, gt_vel = gather_matched(batch["agent_vel"], assign)
+        pred_box = box_features(outputs["agent_box"][bq[:, 0], bq[:, 1]])
+        pred_vel = outputs["agent_vel"][bq[:, 0], bq[:, 1]]
+        box_loss = (pred_box - box_features(gt_box.to(pred_box))).abs().sum() / num_matched
+        vel_loss = (pred_vel - gt_vel.to(pred_vel)).abs().sum() / num_matched
+        return {
+            "agent_cls": self.cls_weight * cls_loss,
+            "agent_box": self.box_weight * box_loss,
+            "agent_vel": self.vel_weight * vel_loss,
+        }

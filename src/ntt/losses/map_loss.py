@@ -1,0 +1,130 @@
+"""L_map: MapTR-style vectorized map detection loss (Hungarian matching, point-order equivariant).
+
+Points are compared **normalized by the BEV range** (x / 60 m, y / 30 m after shifting to
+[0, 1], MapTR's convention), as the mean absolute difference over the P points and 2 coordinates.
+A GT element is equivalent under a class-dependent set of point orders:
+
+``"line"``     the two directions (dividers, boundaries; by default also centerlines);
+``"polygon"``  both directions x all P cyclic shifts (crossings: an unclosed ring of P points);
+``"directed"`` only its own order (e.g. to make centerlines carry the driving direction).
+
+The matching cost of (query, GT) is ``cls_weight * focal_class_cost + pts_weight * min over orders
+of the point L1``; the point loss uses the order of that minimum. Classification is a softmax
+focal loss over all queries (unmatched -> no-object), normalized by the number of matched GT.
+Defaults follow MapTR (cls 2.0, pts 5.0).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+from torch import Tensor
+
+from ntt.frames import BEV_X_RANGE, BEV_Y_RANGE
+from ntt.losses.base import LossTerm
+from ntt.losses.focal import focal_class_cost, no_object_weights, softmax_focal_loss
+from ntt.losses.matching import batched_assignment, class_targets
+from ntt.model.layers import BEVBox
+
+ORDER_KINDS = ("line", "polygon", "directed")
+
+
+def point_orders(kind: str, num_points: int) -> Tensor:
+    """Equivalent point orders (2 P, P) int64 of one element kind, padded by repeating the identity."""
+    if kind not in ORDER_KINDS:
+        raise ValueError(f"unknown point-order kind {kind!r}, expected one of {ORDER_KINDS}")
+    idx = torch.arange(num_points)
+    if kind == "polygon":
+        shifts = [torch.roll(idx, s) for s in range(num_points)]
+        orders = shifts + [s.flip(0) for s in shifts]
+    else:
+        orders = [idx, idx.flip(0)] if kind == "line" else [idx]
+    orders += [idx] * (2 * num_points - len(orders))
+    return torch.stack(orders)
+
+
+def orders_l1(pred: Tensor, gt_orders: Tensor) -> Tensor:
+    """Mean point L1 (..., S) of predictions (..., P, 2) against GT in S orders (..., S, P, 2)."""
+    return (pred.unsqueeze(-3) - gt_orders).abs().mean(dim=(-1, -2))
+
+
+class MapDetectionLoss(LossTerm):
+    """Map detection loss -> {"map_cls", "map_pts"}.
+
+    Args:
+        num_classes: map classes C (the logits have C + 1, last = no-object).
+        class_orders: point-order kind per class (see module docstring).
+        cls_weight, pts_weight: weights of the sub-terms (also of the matching cost terms).
+        gamma: focal gamma; alpha: focal alpha of the matching cost.
+        no_object_weight: focal-loss weight of the no-object class.
+        x_range, y_range: the BEV range used to normalize points.
+    """
+
+    name = "map"
+
+    def __init__(
+        self,
+        num_classes: int = 4,
+        class_orders: Sequence[str] = ("line", "line", "polygon", "line"),
+        cls_weight: float = 2.0,
+        pts_weight: float = 5.0,
+        gamma: float = 2.0,
+        alpha: float = 0.25,
+        no_object_weight: float = 1.0,
+        x_range: tuple[float, float] = BEV_X_RANGE,
+        y_range: tuple[float, float] = BEV_Y_RANGE,
+    ):
+        super().__init__()
+        if len(class_orders) != num_classes:
+            raise ValueError(
+                f"class_orders needs one kind per class ({num_classes}), got {list(class_orders)}"
+            )
+        for kind in class_orders:
+            point_orders(kind, 2)  # validates the kind
+        self.num_classes, self.class_orders = num_classes, tuple(class_orders)
+        self.cls_weight, self.pts_weight, self.gamma, self.alpha = cls_weight, pts_weight, gamma, alpha
+        self.no_object_weight = no_object_weight
+        self.bev_box = BEVBox(tuple(x_range), tuple(y_range))
+
+    def gt_orders(self, gt_points: Tensor, gt_class: Tensor) -> Tensor:
+        """GT points (G, P, 2) in every equivalent order (G, 2 P, P, 2), by class."""
+        p = gt_points.shape[1]
+        table = torch.stack([point_orders(k, p) for k in self.class_orders]).to(gt_points.device)  # (C, S, P)
+        orders = table[gt_class]  # (G, S, P)
+        g = torch.arange(gt_points.shape[0], device=gt_points.device)[:, None, None]
+        return gt_points[g, orders]
+
+    def forward(self, outputs: dict[str, Tensor], batch: dict[str, Tensor]) -> dict[str, Tensor]:
+        logits, pred = outputs["map_logits"], self.bev_box.normalize(outputs["map_points"])
+        gt_pts, gt_cls, gt_mask = batch["map_points"], batch["map_class"], batch["map_mask"]
+        if pred.shape[-2] != gt_pts.shape[-2]:
+            raise ValueError(f"predicted {pred.shape[-2]} points per element, GT has {gt_pts.shape[-2]}")
+        if logits.shape[-1] != self.num_classes + 1:
+            raise ValueError(f"map_logits has {logits.shape[-1]} classes, expected {self.num_classes} + 1")
+        valid_cls = gt_cls[gt_mask]
+        if valid_cls.numel() and (valid_cls.min() < 0 or valid_cls.max() >= self.num_classes):
+            raise ValueError(f"map_class outside [0, {self.num_classes}): {valid_cls.unique().tolist()}")
+        gt_norm = self.bev_box.normalize(gt_pts.to(pred))
+
+        def cost(b: int, gt_idx: Tensor) -> Tensor:
+            cls = focal_class_cost(logits[b], gt_cls[b, gt_idx], self.alpha, self.gamma)
+            orders = self.gt_orders(gt_norm[b, gt_idx], gt_cls[b, gt_idx])  # (G, S, P, 2)
+            pts = orders_l1(pred[b][:, None], orders[None]).amin(dim=-1)  # (Q, G)
+            return self.cls_weight * cls + self.pts_weight * pts
+
+        assign = batched_assignment(logits.shape[1], gt_mask, cost)
+        num_matched = max(int((assign >= 0).sum()), 1)
+
+        target = class_targets(assign, gt_cls, self.num_classes)
+        weight = no_object_weights(self.num_classes, self.no_object_weight, logits.device)
+        cls_loss = softmax_focal_loss(logits, target, self.gamma, weight).sum() / num_matched
+
+        bq = (assign >= 0).nonzero()
+        pts_loss = pred.sum() * 0.0  # differentiable zero when nothing is matched
+        if len(bq):
+            b, q = bq[:, 0], bq[:, 1]
+            g = assign[b, q]
+            orders = self.gt_orders(gt_norm[b, g], gt_cls[b, g])  # (K, S, P, 2)
+            pts_loss = orders_l1(pred[b, q], orders).amin(dim=1).sum() / num_matched
+        return {"map_cls": self.cls_weight * cls_loss, "map_pts": self.pts_weight * pts_loss}

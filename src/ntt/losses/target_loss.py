@@ -1,0 +1,52 @@
+"""L_target (NTT_METHOD.md section 4): the candidate nearest the ground-truth 3 s end point
+(``ego_future[:, -1, :2]``) is labelled 1, every other valid candidate 0.
+
+``mode="bce"`` (default, the paper): binary cross-entropy between the softmax probabilities p_j
+over the valid candidates and the one-hot label, summed over candidates:
+    -log p_label - sum_{j != label} log(1 - p_j).
+``mode="nll"`` (DenseTNT): -log p_label.
+Both are averaged over the samples with a valid 3 s future; samples without one are skipped
+(the term is 0 when no sample is valid). Returns ``{"target": weight * loss}``.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import torch
+from torch import Tensor
+
+from ntt.losses.base import LossTerm
+from ntt.model.planner.candidates import nearest_candidate
+
+TARGET_KEYS = ("target_candidates", "target_logits", "target_mask")
+
+
+class TargetLoss(LossTerm):
+    """Args: weight (default 1.0), mode ("bce" default | "nll"), eps: probability clamp (1e-6)."""
+
+    name = "target"
+
+    def __init__(self, weight: float = 1.0, mode: Literal["bce", "nll"] = "bce", eps: float = 1e-6):
+        super().__init__()
+        if mode not in ("bce", "nll"):
+            raise ValueError(f"TargetLoss mode must be 'bce' or 'nll', got {mode!r}")
+        self.weight, self.mode, self.eps = weight, mode, eps
+
+    def forward(self, outputs: dict[str, Tensor], batch: dict[str, Tensor]) -> dict[str, Tensor]:
+        missing = [k for k in TARGET_KEYS if k not in outputs]
+        if missing:
+            raise ValueError(f"TargetLoss needs a target planner's outputs; missing {missing}")
+        cand, mask = outputs["target_candidates"], outputs["target_mask"]
+        logits = outputs["target_logits"].masked_fill(~mask, torch.finfo(outputs["target_logits"].dtype).min)
+        label = nearest_candidate(cand, mask, batch["ego_future"][:, -1, :2])
+        log_p = logits.log_softmax(dim=-1)
+        per_sample = -log_p.gather(1, label[:, None]).squeeze(1)
+        if self.mode == "bce":
+            negative = mask.clone()
+            negative[torch.arange(len(label), device=label.device), label] = False
+            log_not_p = torch.log1p(-log_p.exp().clamp(max=1.0 - self.eps))
+            per_sample = per_sample - torch.where(negative, log_not_p, 0.0).sum(dim=-1)
+        valid = batch["ego_future_mask"][:, -1] & mask.any(dim=-1)
+        loss = torch.where(valid, per_sample, 0.0).sum() / valid.sum().clamp_min(1)
+        return {self.name: self.weight * loss}

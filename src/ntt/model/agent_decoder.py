@@ -1,0 +1,142 @@
+"""The agent decoder (DETR-style detection + VAD-style interaction and motion) -> E_A.
+
+1. Detection: Q_a queries, each with a learnt reference centre (normalized BEV coordinates, see
+   :class:`ntt.model.layers.BEVBox`) whose sine encoding is its positional query, run L decoder
+   layers (self-attention, cross-attention to the BEV tokens, FFN). Heads:
+   ``agent_logits`` (C + 1, last = no-object); ``agent_box`` x, y = sigmoid(logit(ref) + delta)
+   over the BEV range, length, width = softplus (m), yaw = atan2(predicted sin, predicted cos);
+   ``agent_vel`` (m/s, ego frame).
+2. Interaction: agent-agent self-attention and agent-map cross-attention to E_M (positions of the
+   predicted boxes / map elements, detached, as positional encodings), FFN -> ``agent_tokens`` E_A.
+3. Motion: E_A + a learnt mode embedding -> per-step offsets (cumulative sum added to the
+   predicted centre: ``motion_modes`` are absolute ego-frame positions) and ``motion_scores``.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor, nn
+from torch.nn import functional as F
+
+from ntt.frames import BEV_X_RANGE, BEV_Y_RANGE, FUTURE_FRAMES
+from ntt.model.layers import (
+    MLP,
+    BEVBox,
+    CrossAttention,
+    DecoderLayer,
+    FeedForward,
+    SelfAttention,
+    sine_embedding,
+)
+
+BOX_PARAMS = 8  # dx, dy (logit space), length, width (pre-softplus), sin, cos, vx, vy
+
+
+class InteractionLayer(nn.Module):
+    """Agent-agent self-attention, agent-map cross-attention, FFN: (B, Q_a, D) -> (B, Q_a, D)."""
+
+    def __init__(self, dim: int, num_heads: int, ffn_dim: int, dropout: float = 0.0):
+        super().__init__()
+        self.agent_agent = SelfAttention(dim, num_heads, dropout)
+        self.agent_map = CrossAttention(dim, num_heads, dropout)
+        self.ffn = FeedForward(dim, ffn_dim, dropout)
+
+    def forward(self, x: Tensor, pos: Tensor, map_tokens: Tensor, map_pos: Tensor) -> Tensor:
+        x = self.agent_agent(x, pos=pos)
+        x = self.agent_map(x, map_tokens, query_pos=pos, key_pos=map_pos)
+        return self.ffn(x)
+
+
+class AgentDecoder(nn.Module):
+    """BEV tokens + map decoder outputs -> agent detections, E_A and motion modes.
+
+    Args:
+        dim: token width D (must equal the encoder's).
+        num_queries: Q_a agent queries.
+        num_classes: agent classes C (vehicle, pedestrian, cyclist, obstacle).
+        num_layers: detection decoder layers.
+        num_interaction_layers: agent-agent / agent-map layers producing E_A.
+        num_heads, ffn_dim, dropout: attention sizes.
+        num_modes: N_a motion modes (6).
+        future_steps: motion steps (6, 0.5 s apart).
+        pos_scale: ``scale`` (m) of the sine encoding of positions.
+        x_range, y_range: the BEV range (m); box centres are a sigmoid over it.
+    """
+
+    def __init__(
+        self,
+        dim: int = 64,
+        num_queries: int = 32,
+        num_classes: int = 4,
+        num_layers: int = 2,
+        num_interaction_layers: int = 1,
+        num_heads: int = 4,
+        ffn_dim: int = 128,
+        dropout: float = 0.0,
+        num_modes: int = 6,
+        future_steps: int = FUTURE_FRAMES,
+        pos_scale: float = 1.0,
+        x_range: tuple[float, float] = BEV_X_RANGE,
+        y_range: tuple[float, float] = BEV_Y_RANGE,
+    ):
+        super().__init__()
+        if num_layers < 1 or num_interaction_layers < 1:
+            raise ValueError(f"AgentDecoder needs >= 1 layer, got {num_layers}, {num_interaction_layers}")
+        self.dim, self.num_queries, self.num_classes = dim, num_queries, num_classes
+        self.num_modes, self.future_steps, self.pos_scale = num_modes, future_steps, pos_scale
+        self.bev_box = BEVBox(tuple(x_range), tuple(y_range))
+        self.query_embed = nn.Embedding(num_queries, dim)
+        self.ref_embed = nn.Embedding(num_queries, 2)  # reference centres, logit space
+        nn.init.uniform_(self.ref_embed.weight, -2.0, 2.0)
+        self.pos_proj = MLP(dim, dim, dim, 2)
+        self.layers = nn.ModuleList(DecoderLayer(dim, num_heads, ffn_dim, dropout) for _ in range(num_layers))
+        self.cls_head = MLP(dim, dim, num_classes + 1, 2)
+        self.box_head = MLP(dim, dim, BOX_PARAMS, 2)
+        self.interaction = nn.ModuleList(
+            InteractionLayer(dim, num_heads, ffn_dim, dropout) for _ in range(num_interaction_layers)
+        )
+        self.mode_embed = nn.Embedding(num_modes, dim)
+        self.traj_head = MLP(dim, dim, future_steps * 2, 2)
+        self.score_head = MLP(dim, dim, 1, 2)
+
+    def _pos(self, xy: Tensor) -> Tensor:
+        """Positional query (..., D) of ego-frame positions (..., 2) in meters."""
+        return self.pos_proj(sine_embedding(xy, self.dim, self.pos_scale))
+
+    def forward(self, scene: dict[str, Tensor]) -> dict[str, Tensor]:
+        bev, bev_pos = scene["bev_tokens"], scene["bev_pos"]
+        if bev.shape[-1] != self.dim:
+            raise ValueError(f"AgentDecoder dim {self.dim} != BEV token width {bev.shape[-1]}")
+        b = bev.shape[0]
+        ref = self.ref_embed.weight.unsqueeze(0).expand(b, -1, -1)  # (B, Q, 2) logits
+        x = self.query_embed.weight.unsqueeze(0).expand(b, -1, -1)
+        query_pos = self._pos(self.bev_box.to_meters(ref.sigmoid()))
+        for layer in self.layers:
+            x = layer(x, bev, query_pos, bev_pos)
+
+        p = self.box_head(x)
+        centre = self.bev_box.to_meters((ref + p[..., 0:2]).sigmoid())  # (B, Q, 2) m
+        size = F.softplus(p[..., 2:4])
+        yaw = p[..., 4].atan2(p[..., 5])  # atan2(sin, cos)
+        box = torch.cat([centre, size, yaw.unsqueeze(-1)], dim=-1)
+
+        map_pts = scene["map_points"].detach()
+        map_pos = self._pos(map_pts.mean(dim=2))  # (B, Q_m, D) at each element's mean point
+        agent_pos = self._pos(centre.detach())
+        e_a = x
+        for layer in self.interaction:
+            e_a = layer(e_a, agent_pos, scene["map_tokens"], map_pos)
+
+        mode_feat = e_a.unsqueeze(2) + self.mode_embed.weight  # (B, Q, K, D)
+        offsets = self.traj_head(mode_feat).unflatten(-1, (self.future_steps, 2))  # (B, Q, K, T, 2)
+        return {
+            "agent_logits": self.cls_head(x),
+            "agent_box": box,
+            "agent_vel": p[..., 6:8],
+            "agent_tokens": e_a,
+            "motion_modes": centre[:, :, None, None] + offsets.cumsum(dim=3),
+            "motion_scores": self.score_head(mode_feat).squeeze(-1),
+        }
+
+
+__all__ = ["AgentDecoder", "InteractionLayer"]

@@ -1,0 +1,143 @@
+"""The map decoder (MapTR-style): BEV tokens -> vectorized map elements and the map tokens E_M.
+
+Queries are hierarchical: query (q, g) = instance embedding q + point embedding g, for Q_m
+instances x G point queries. Each point query regresses ``points_per_query`` consecutive points
+of its instance (G = P / points_per_query; MapTR is points_per_query = 1, i.e. one query per
+point, P = 20; the CPU default 4 cuts the decoder's tokens 4x at a small cost in shape freedom).
+Each point query carries a reference point (normalized BEV coordinates in [0, 1]^2,
+u = (x - x_min) / (x_max - x_min), v likewise for y; the mean of its points), whose sine
+encoding is its positional query. A layer runs (MapTRv2's decoupled self-attention, which is
+cheaper than MapTR's full self-attention over Q_m * P queries and as accurate)
+
+    inter-instance self-attention (same point index, across instances)
+    intra-instance self-attention (same instance, across its points)
+    cross-attention of every point query to the BEV tokens (+ their positional encodings)
+    FFN
+
+and, with ``iterative_refine``, a per-layer head predicts the points from the references
+(Deformable-DETR style: ``points = sigmoid(logit(ref.detach()) + delta)``, the new reference =
+their mean); without it one head predicts the points from the initial references after the
+last layer. Class logits come from the instance features
+(mean over its point queries); these instance features are the map tokens E_M.
+"""
+
+from __future__ import annotations
+
+from torch import Tensor, nn
+
+from ntt.frames import BEV_X_RANGE, BEV_Y_RANGE
+from ntt.model.layers import (
+    MLP,
+    BEVBox,
+    CrossAttention,
+    FeedForward,
+    SelfAttention,
+    inverse_sigmoid,
+    sine_embedding,
+)
+
+
+class MapDecoderLayer(nn.Module):
+    """One decoder layer over point queries (B, Q, P, D); see the module docstring."""
+
+    def __init__(self, dim: int, num_heads: int, ffn_dim: int, dropout: float = 0.0):
+        super().__init__()
+        self.inter = SelfAttention(dim, num_heads, dropout)
+        self.intra = SelfAttention(dim, num_heads, dropout)
+        self.cross = CrossAttention(dim, num_heads, dropout)
+        self.ffn = FeedForward(dim, ffn_dim, dropout)
+
+    def forward(self, x: Tensor, pos: Tensor, bev: Tensor, bev_pos: Tensor) -> Tensor:
+        b, q, p, d = x.shape
+        inter = lambda t: t.transpose(1, 2).reshape(b * p, q, d)  # noqa: E731
+        x = self.inter(inter(x), pos=inter(pos)).reshape(b, p, q, d).transpose(1, 2)
+        x = self.intra(x.reshape(b * q, p, d), pos=pos.reshape(b * q, p, d)).reshape(b, q, p, d)
+        x = self.cross(x.reshape(b, q * p, d), bev, query_pos=pos.reshape(b, q * p, d), key_pos=bev_pos)
+        return self.ffn(x).reshape(b, q, p, d)
+
+
+class MapDecoder(nn.Module):
+    """BEV tokens -> ``map_logits`` (B, Q_m, C+1; last = no-object), ``map_points`` (B, Q_m, P, 2) m,
+    ``map_tokens`` (B, Q_m, D) = E_M.
+
+    Args:
+        dim: token width D (must equal the encoder's).
+        num_queries: Q_m map instance queries.
+        num_points: P points per element (20, as the Sample).
+        points_per_query: consecutive points regressed by one point query (divides P; 1 = MapTR).
+        num_classes: map classes C (divider, boundary, crossing, centerline).
+        num_layers, num_heads, ffn_dim, dropout: decoder size.
+        iterative_refine: per-layer reference-point refinement (else one head after the last layer).
+        pos_scale: ``scale`` (m) of the sine encoding of reference points.
+        x_range, y_range: the BEV range (m); points are a sigmoid over it.
+    """
+
+    def __init__(
+        self,
+        dim: int = 64,
+        num_queries: int = 32,
+        num_points: int = 20,
+        points_per_query: int = 4,
+        num_classes: int = 4,
+        num_layers: int = 2,
+        num_heads: int = 4,
+        ffn_dim: int = 128,
+        dropout: float = 0.0,
+        iterative_refine: bool = True,
+        pos_scale: float = 1.0,
+        x_range: tuple[float, float] = BEV_X_RANGE,
+        y_range: tuple[float, float] = BEV_Y_RANGE,
+    ):
+        super().__init__()
+        if num_layers < 1:
+            raise ValueError(f"MapDecoder needs num_layers >= 1, got {num_layers}")
+        if points_per_query < 1 or num_points % points_per_query:
+            raise ValueError(f"points_per_query {points_per_query} must divide num_points {num_points}")
+        self.dim, self.num_queries, self.num_points = dim, num_queries, num_points
+        self.num_classes, self.points_per_query = num_classes, points_per_query
+        self.pos_scale, self.iterative_refine = pos_scale, iterative_refine
+        self.bev_box = BEVBox(tuple(x_range), tuple(y_range))
+        self.instance_embed = nn.Embedding(num_queries, dim)
+        self.point_embed = nn.Embedding(num_points // points_per_query, dim)
+        self.ref_init = nn.Linear(dim, 2)
+        self.pos_proj = MLP(dim, dim, dim, 2)
+        self.layers = nn.ModuleList(
+            MapDecoderLayer(dim, num_heads, ffn_dim, dropout) for _ in range(num_layers)
+        )
+        num_heads_reg = num_layers if iterative_refine else 1
+        self.reg_heads = nn.ModuleList(MLP(dim, dim, 2 * points_per_query, 2) for _ in range(num_heads_reg))
+        self.cls_head = MLP(dim, dim, num_classes + 1, 2)
+
+    def _query_pos(self, ref: Tensor) -> Tensor:
+        return self.pos_proj(sine_embedding(self.bev_box.to_meters(ref), self.dim, self.pos_scale))
+
+    def _points(self, ref: Tensor, delta: Tensor) -> Tensor:
+        """References (B, Q, G, 2) + head output (B, Q, G, 2 * ppq) -> normalized points (B, Q, G, ppq, 2)."""
+        return (
+            inverse_sigmoid(ref).unsqueeze(-2) + delta.unflatten(-1, (self.points_per_query, 2))
+        ).sigmoid()
+
+    def forward(self, scene: dict[str, Tensor]) -> dict[str, Tensor]:
+        bev, bev_pos = scene["bev_tokens"], scene["bev_pos"]
+        if bev.shape[-1] != self.dim:
+            raise ValueError(f"MapDecoder dim {self.dim} != BEV token width {bev.shape[-1]}")
+        b = bev.shape[0]
+        query = self.instance_embed.weight[:, None] + self.point_embed.weight[None]  # (Q, G, D)
+        x = query.unsqueeze(0).expand(b, -1, -1, -1)
+        ref = self.ref_init(x).sigmoid()  # (B, Q, G, 2) normalized
+        for k, layer in enumerate(self.layers):
+            x = layer(x, self._query_pos(ref), bev, bev_pos)
+            if self.iterative_refine:
+                points = self._points(ref if k == 0 else ref.detach(), self.reg_heads[k](x))
+                ref = points.mean(dim=-2)
+        if not self.iterative_refine:
+            points = self._points(ref, self.reg_heads[0](x))
+        tokens = x.mean(dim=2)  # (B, Q, D) instance features = E_M
+        return {
+            "map_logits": self.cls_head(tokens),
+            "map_points": self.bev_box.to_meters(points.flatten(2, 3)),  # (B, Q, P, 2)
+            "map_tokens": tokens,
+        }
+
+
+__all__ = ["MapDecoder", "MapDecoderLayer"]

@@ -1,0 +1,57 @@
+"""The whole model: scene encoder -> map decoder -> agent decoder -> (optional) planner.
+
+``NTTModel.forward(batch)`` returns one dict with the keys of docs/architecture.md "Model
+outputs" plus ``bev_xy`` (N_bev, 2, token centres in meters), ``scene_tokens``
+(B, Q_m + Q_a, D) = concat(E_M, E_A) and ``scene_mask`` (B, Q_m + Q_a) bool (all True: every
+decoded query is a token; planners weigh them by their class scores themselves). The planner is
+called as ``planner(scene, batch) -> dict`` with ``scene`` = everything above; its outputs
+(``plan``, ``target_*``) are merged into the result.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor, nn
+
+from ntt.model.agent_decoder import AgentDecoder
+from ntt.model.encoder.base import SceneEncoder
+from ntt.model.map_decoder import MapDecoder
+
+
+class NTTModel(nn.Module):
+    """Scene encoder + map decoder + agent decoder (+ planner, None for perception-only stage 1)."""
+
+    def __init__(
+        self,
+        encoder: SceneEncoder,
+        map_decoder: MapDecoder,
+        agent_decoder: AgentDecoder,
+        planner: nn.Module | None = None,
+    ):
+        super().__init__()
+        dims = {encoder.dim, map_decoder.dim, agent_decoder.dim}
+        if len(dims) != 1:
+            raise ValueError(
+                f"token widths differ: encoder {encoder.dim}, map decoder {map_decoder.dim}, "
+                f"agent decoder {agent_decoder.dim}"
+            )
+        self.encoder, self.map_decoder, self.agent_decoder, self.planner = (
+            encoder,
+            map_decoder,
+            agent_decoder,
+            planner,
+        )
+
+    def forward(self, batch: dict[str, Tensor], run_planner: bool = True) -> dict[str, Tensor]:
+        out = dict(self.encoder(batch))
+        out.update(self.map_decoder(out))
+        out.update(self.agent_decoder(out))
+        tokens = torch.cat([out["map_tokens"], out["agent_tokens"]], dim=1)
+        out["scene_tokens"] = tokens
+        out["scene_mask"] = torch.ones(tokens.shape[:2], dtype=torch.bool, device=tokens.device)
+        if run_planner and self.planner is not None:
+            out.update(self.planner(dict(out), batch))
+        return out
+
+
+__all__ = ["NTTModel"]

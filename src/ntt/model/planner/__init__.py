@@ -1,0 +1,33 @@
+"""The planners: NTT, its ablations (no target, tgt+emb, tgt+cmd) and the VAD baseline.
+
+Every planner is called as ``planner(scene: dict, batch: dict) -> dict`` with at least ``plan``
+(B, k, 2) absolute waypoints in the ego frame at t0 (meters).
+"""
+
+from ntt.model.planner.base import PlannerBase
+from ntt.model.planner.candidates import CandidateConfig, TargetCandidateSampler, nearest_candidate
+from ntt.model.planner.completion import CompletionHead
+from ntt.model.planner.navigation_encoder import NavigationEncoder, navigation_node_features
+from ntt.model.planner.no_target import NoTargetPlanner
+from ntt.model.planner.ntt import NTTPlanner, TargetPlanner
+from ntt.model.planner.target_cmd import TargetCmdPlanner
+from ntt.model.planner.target_emb import TargetEmbPlanner
+from ntt.model.planner.target_head import TargetHead
+from ntt.model.planner.vad import VADPlanner
+
+__all__ = [
+    "CandidateConfig",
+    "CompletionHead",
+    "NavigationEncoder",
+    "NoTargetPlanner",
+    "NTTPlanner",
+    "PlannerBase",
+    "TargetCandidateSampler",
+    "TargetCmdPlanner",
+    "TargetEmbPlanner",
+    "TargetHead",
+    "TargetPlanner",
+    "VADPlanner",
+    "nearest_candidate",
+    "navigation_node_features",
+]

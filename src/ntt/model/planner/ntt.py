@@ -1,0 +1,99 @@
+"""NTT: navigation path -> target point -> trajectory (NTT_METHOD.md sections 3-5).
+
+:class:`TargetPlanner` is the two-step planner with the intent feature P left abstract; the
+Table 3 variants only change where P comes from:
+``NTTPlanner`` (the navigation path), ``TargetEmbPlanner`` (a learnt embedding),
+``TargetCmdPlanner`` (the command, LEAK).
+
+Teacher forcing (``teacher_forcing``, default True, as DenseTNT; the paper is silent): in
+training, completion is conditioned on the candidate nearest the ground-truth 3 s end point
+(samples without a valid 3 s future fall back to the predicted target); in eval always on the
+predicted target p_t = argmax of the target probabilities. The output ``target_point`` is always
+the *predicted* target.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from torch import Tensor
+
+from ntt.frames import FUTURE_FRAMES
+from ntt.model.planner.base import PlannerBase, gather_points, scene_kv
+from ntt.model.planner.candidates import CandidateConfig, TargetCandidateSampler, nearest_candidate
+from ntt.model.planner.completion import CompletionHead
+from ntt.model.planner.navigation_encoder import EgoPosition, NavigationEncoder
+from ntt.model.planner.target_head import TargetHead
+
+
+class TargetPlanner(PlannerBase):
+    """Intent P -> target candidates -> target head -> completion.
+
+    forward(scene, batch) -> {plan (B, k, 2), target_candidates (B, N_t, 2), target_logits (B, N_t),
+    target_mask (B, N_t), target_point (B, 2)}; see the module docstring for teacher forcing.
+
+    Args:
+        dim: D.  num_heads: attention heads (default 4).
+        num_blocks: stacked target-head blocks (default 1).
+        candidates: :class:`CandidateConfig` or a mapping of its fields (default: its defaults).
+        teacher_forcing: see the module docstring (default True).
+        use_ego_status: **LEAK** switch, see :class:`PlannerBase` (default False).
+        position_scale: meters dividing positions fed to perceptrons (default 30).
+        num_steps: k (default 6).
+    """
+
+    def __init__(
+        self,
+        dim: int = 64,
+        num_heads: int = 4,
+        num_blocks: int = 1,
+        candidates: CandidateConfig | Mapping | None = None,
+        teacher_forcing: bool = True,
+        use_ego_status: bool = False,
+        position_scale: float = 30.0,
+        num_steps: int = FUTURE_FRAMES,
+    ):
+        super().__init__(dim, use_ego_status, num_steps)
+        self.teacher_forcing = teacher_forcing
+        self.sampler = TargetCandidateSampler(candidates)
+        self.target_head = TargetHead(dim, num_heads, num_blocks, position_scale)
+        self.completion = CompletionHead(dim, num_heads, num_steps, True, position_scale)
+
+    def intent(self, batch: dict[str, Tensor]) -> Tensor:
+        """The intent feature P (B, D) that conditions target and trajectory."""
+        raise NotImplementedError
+
+    def forward(self, scene: dict[str, Tensor], batch: dict[str, Tensor]) -> dict[str, Tensor]:
+        tokens, token_mask = scene_kv(scene)
+        p = self.add_ego_status(self.intent(batch), batch)
+        cand, cand_mask = self.sampler(scene["map_logits"], scene["map_points"])
+        logits = self.target_head(cand, cand_mask, p, tokens, token_mask)
+        predicted = logits.argmax(dim=-1)
+        index = predicted
+        if self.training and self.teacher_forcing:
+            gt_index = nearest_candidate(cand, cand_mask, batch["ego_future"][:, -1, :2])
+            index = gt_index.where(batch["ego_future_mask"][:, -1], predicted)
+        plan = self.completion(p, tokens, token_mask, gather_points(cand, index))
+        return {
+            "plan": plan,
+            "target_candidates": cand,
+            "target_logits": logits,
+            "target_mask": cand_mask,
+            "target_point": gather_points(cand, predicted),
+        }
+
+
+class NTTPlanner(TargetPlanner):
+    """NTT: P = NavigationEncoder(batch['nav_path']) (the navigation path, section 3).
+
+    Extra args: p_ego (``"path_start"`` default, or ``"origin"``), see
+    :func:`ntt.model.planner.navigation_encoder.ego_position`. Others as :class:`TargetPlanner`.
+    """
+
+    def __init__(self, dim: int = 64, *, p_ego: EgoPosition = "path_start", **kwargs: Any):
+        super().__init__(dim, **kwargs)
+        self.navigation = NavigationEncoder(dim, p_ego, self.target_head.position_scale)
+
+    def intent(self, batch: dict[str, Tensor]) -> Tensor:
+        return self.navigation(batch["nav_path"])

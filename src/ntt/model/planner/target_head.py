@@ -1,0 +1,65 @@
+"""The target head (NTT_METHOD.md section 4): scores every target candidate.
+
+One block:
+    F   = g_1(F_t)                      (first block; later blocks take the previous F_2)
+    F_1 = g_2(concat(F, P))             (P broadcast to every candidate)
+    F_2 = CrossAttention(Q = F_1, K = V = E_s)
+then logits = g_3(concat(P, F_1, F_2)) of the last block, softmax over the valid candidates.
+The concatenations with P are computed without materialising them (P is projected once per
+sample, :func:`ntt.model.planner.base.perceptron_of_concat`).
+"Stacked across stages" is read as ``num_blocks`` such blocks chained through F_2.
+g_1, g_2: single-layer perceptrons; g_3: two-layer MLP -> 1 logit per candidate, its last
+Linear without bias (the softmax is shift invariant: a bias there would never get a gradient).
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor, nn
+
+from ntt.model.layers import CrossAttention
+from ntt.model.planner.base import perceptron, perceptron_of_concat
+
+
+class TargetBlock(nn.Module):
+    """F (B, N_t, D), P (B, D), E_s (B, Q, D) -> (F_1, F_2), each (B, N_t, D)."""
+
+    def __init__(self, dim: int, num_heads: int):
+        super().__init__()
+        self.g_2 = perceptron(2 * dim, dim)
+        self.attn = CrossAttention(dim, num_heads)
+
+    def forward(
+        self, f: Tensor, p: Tensor, scene: Tensor, scene_mask: Tensor | None
+    ) -> tuple[Tensor, Tensor]:
+        f_1 = perceptron_of_concat(self.g_2, [f, p[:, None]])
+        return f_1, self.attn(f_1, scene, kv_mask=scene_mask)
+
+
+class TargetHead(nn.Module):
+    """candidates (B, N_t, 2) m, mask (B, N_t), P (B, D), E_s (B, Q, D), E_s mask -> logits (B, N_t).
+
+    Invalid candidates get the dtype's lowest logit (probability 0 after softmax, still finite).
+
+    Args:
+        dim: D.  num_heads: attention heads.  num_blocks: stacked blocks (default 1).
+        position_scale: meters dividing candidate positions before g_1 (default 30).
+    """
+
+    def __init__(self, dim: int, num_heads: int, num_blocks: int = 1, position_scale: float = 30.0):
+        super().__init__()
+        if num_blocks < 1:
+            raise ValueError(f"TargetHead num_blocks must be >= 1, got {num_blocks}")
+        self.position_scale = position_scale
+        self.g_1 = perceptron(2, dim, norm=False)
+        self.blocks = nn.ModuleList([TargetBlock(dim, num_heads) for _ in range(num_blocks)])
+        self.g_3 = nn.Sequential(perceptron(3 * dim, dim), nn.Linear(dim, 1, bias=False))
+
+    def forward(
+        self, candidates: Tensor, mask: Tensor, p: Tensor, scene: Tensor, scene_mask: Tensor | None
+    ) -> Tensor:
+        f = self.g_1(candidates / self.position_scale)
+        for block in self.blocks:
+            f_1, f = block(f, p, scene, scene_mask)
+        logits = self.g_3[1](perceptron_of_concat(self.g_3[0], [p[:, None], f_1, f])).squeeze(-1)
+        return logits.masked_fill(~mask, torch.finfo(logits.dtype).min)

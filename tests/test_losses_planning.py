@@ -1,0 +1,245 @@
+"""Target loss and the VAD planning losses on hand-worked cases."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+from planner_scene import class_logits
+
+from ntt.losses.planning_loss import (
+    PlanBoundaryLoss,
+    PlanCollisionLoss,
+    PlanDirectionLoss,
+    PlanRegressionLoss,
+)
+from ntt.losses.target_loss import TargetLoss
+
+T = torch.arange(1, 7, dtype=torch.float32)
+
+
+def _batch(B: int = 1, gt: torch.Tensor | None = None, mask: torch.Tensor | None = None) -> dict:
+    gt = torch.zeros(B, 6, 2) if gt is None else gt
+    return {
+        "ego_future": torch.cat([gt, torch.zeros(B, 6, 1)], -1),
+        "ego_future_mask": torch.ones(B, 6, dtype=torch.bool) if mask is None else mask,
+    }
+
+
+def _straight_plan(y: float = 0.0, step: float = 2.0) -> torch.Tensor:
+    return torch.stack([T * step, torch.full((6,), y)], -1)[None]
+
+
+def _agents(positions: torch.Tensor, classes: list[int], confident: bool = True) -> dict:
+    """positions (A, 6, 2) -> outputs with those futures as each agent's top motion mode."""
+    A = positions.shape[0]
+    modes = torch.full((1, A, 6, 6, 2), 500.0)
+    modes[0, :, 2] = positions
+    scores = torch.zeros(1, A, 6)
+    scores[0, :, 2] = 5.0
+    return {
+        "agent_logits": class_logits(classes, confident)[None],
+        "motion_modes": modes,
+        "motion_scores": scores,
+    }
+
+
+def _map(lines: list[torch.Tensor], classes: list[int]) -> dict:
+    points = torch.stack(lines)[None] if lines else torch.zeros(1, 0, 20, 2)
+    return {
+        "map_points": points,
+        "map_logits": class_logits(classes)[None] if lines else torch.zeros(1, 0, 5),
+    }
+
+
+def _hline(y: float, x0: float = -10.0, x1: float = 40.0) -> torch.Tensor:
+    return torch.stack([torch.linspace(x0, x1, 20), torch.full((20,), y)], -1)
+
+
+# ---------------------------------------------------------------- target loss
+
+
+def _target_outputs():
+    cand = torch.tensor([[[0.0, 0.0], [10.0, 0.0], [10.0, 3.0], [50.0, 0.0]]]).repeat(2, 1, 1)
+    mask = torch.tensor([[True, True, True, False], [True, True, True, True]])
+    logits = torch.tensor([[0.5, 1.0, -0.5, 9.0], [0.0, 2.0, 1.0, -1.0]])
+    return {"target_candidates": cand, "target_logits": logits, "target_mask": mask}
+
+
+def _reference_target_loss(outputs, end_points, valid, mode):
+    """Slow reference: loop over samples, brute-force nearest, numpy softmax."""
+    losses = []
+    for b in range(len(end_points)):
+        if not valid[b]:
+            continue
+        m = outputs["target_mask"][b].numpy()
+        cand = outputs["target_candidates"][b].numpy()[m]
+        z = outputs["target_logits"][b].numpy()[m].astype(np.float64)
+        prob = np.exp(z - z.max()) / np.exp(z - z.max()).sum()
+        label = min(range(len(cand)), key=lambda i: float(np.hypot(*(cand[i] - end_points[b]))))
+        loss = -math.log(prob[label])
+        if mode == "bce":
+            loss -= sum(math.log(1 - prob[j]) for j in range(len(cand)) if j != label)
+        losses.append(loss)
+    return sum(losses) / max(len(losses), 1)
+
+
+@pytest.mark.parametrize("mode", ["bce", "nll"])
+def test_target_loss_labels_nearest_candidate(mode):
+    outputs = _target_outputs()
+    gt = torch.zeros(2, 6, 2)
+    gt[0, -1] = torch.tensor([9.0, 2.5])  # nearest: (10, 3), not the masked (50, 0)
+    gt[1, -1] = torch.tensor([48.0, 0.0])  # nearest: (50, 0), valid in sample 1
+    loss = TargetLoss(mode=mode)(outputs, _batch(2, gt))["target"]
+    expected = _reference_target_loss(outputs, gt[:, -1].numpy(), [True, True], mode)
+    assert loss.item() == pytest.approx(expected, rel=1e-5)
+
+
+def test_target_loss_skips_samples_without_3s_future_and_weights():
+    outputs = _target_outputs()
+    gt = torch.zeros(2, 6, 2)
+    mask = torch.ones(2, 6, dtype=torch.bool)
+    mask[1, -1] = False
+    loss = TargetLoss(weight=0.2)(outputs, _batch(2, gt, mask))["target"]
+    expected = _reference_target_loss(outputs, gt[:, -1].numpy(), [True, False], "bce")
+    assert loss.item() == pytest.approx(0.2 * expected, rel=1e-5)
+    mask[0, -1] = False
+    assert TargetLoss()(outputs, _batch(2, gt, mask))["target"].item() == 0.0
+
+
+def test_target_loss_needs_target_outputs():
+    with pytest.raises(ValueError, match="target_candidates"):
+        TargetLoss()({"plan": torch.zeros(1, 6, 2)}, _batch())
+
+
+# ---------------------------------------------------------------- regression
+
+
+def test_regression_zero_for_perfect_plan_and_l1_otherwise():
+    gt = _straight_plan(0.5)
+    reg = PlanRegressionLoss()
+    assert reg({"plan": gt.clone()}, _batch(1, gt))["plan_reg"].item() == 0.0
+    plan = gt.clone()
+    plan[0, 2] += torch.tensor([1.0, -2.0])
+    plan[0, 5] += torch.tensor([4.0, 0.0])  # an invalid step: ignored
+    mask = torch.ones(1, 6, dtype=torch.bool)
+    mask[0, 5] = False
+    assert reg({"plan": plan}, _batch(1, gt, mask))["plan_reg"].item() == pytest.approx(3.0)
+
+
+# ---------------------------------------------------------------- collision
+
+
+def test_collision_positive_near_agent_zero_far():
+    plan = _straight_plan()  # (2, 0), (4, 0), ... (12, 0)
+    agent = torch.stack([T * 2.0, torch.full((6,), 1.0)], -1)  # 1 m to the left at every step
+    col = PlanCollisionLoss()
+    # d = 1 at each of the 6 steps -> 6 * (3 - 1)
+    assert col({"plan": plan, **_agents(agent[None], [0])}, _batch())["plan_col"].item() == pytest.approx(
+        12.0, abs=1e-4
+    )
+    far = agent + torch.tensor([0.0, 10.0])
+    assert col({"plan": plan, **_agents(far[None], [0])}, _batch())["plan_col"].item() == 0.0
+    # only the top-scoring motion mode counts: the near agent in another mode is ignored
+    outputs = {"plan": plan, **_agents(far[None], [0])}
+    outputs["motion_modes"][0, 0, 4] = agent
+    assert col(outputs, _batch())["plan_col"].item() == 0.0
+
+
+def test_collision_ignores_unsure_and_non_vehicle_agents():
+    plan = _straight_plan()
+    agent = torch.stack([T * 2.0, torch.full((6,), 1.0)], -1)[None]
+    col = PlanCollisionLoss()
+    assert col({"plan": plan, **_agents(agent, [0], confident=False)}, _batch())["plan_col"].item() == 0.0
+    assert col({"plan": plan, **_agents(agent, [1])}, _batch())["plan_col"].item() == 0.0  # pedestrian
+    assert PlanCollisionLoss(agent_classes=(0, 1))({"plan": plan, **_agents(agent, [1])}, _batch())[
+        "plan_col"
+    ].item() == pytest.approx(12.0, abs=1e-4)
+
+
+def test_collision_lateral_longitudinal_variant():
+    plan = _straight_plan()
+    agent = plan[0] + torch.tensor([2.0, 0.5])  # dx = 2 (longitudinal), dy = 0.5 (lateral), d = 2.06 < 3
+    col = PlanCollisionLoss(mode="lateral_longitudinal")
+    # per step: (1.5 - 0.5) + (3.0 - 2.0) = 2
+    assert col({"plan": plan, **_agents(agent[None], [0])}, _batch())["plan_col"].item() == pytest.approx(
+        12.0, abs=1e-4
+    )
+    beyond = plan[0] + torch.tensor([3.5, 0.0])  # farther than alpha = 3 m: filtered out
+    assert col({"plan": plan, **_agents(beyond[None], [0])}, _batch())["plan_col"].item() == 0.0
+
+
+# ---------------------------------------------------------------- boundary
+
+
+def test_boundary_penalty_hand_worked():
+    bd = PlanBoundaryLoss()
+    near, far = _straight_plan(1.2), _straight_plan(0.0)  # boundary at y = 1.5
+    scene = _map([_hline(1.5), _hline(0.9)], [1, 0])  # the y = 0.9 line is a divider: ignored
+    assert bd({"plan": far, **scene}, _batch())["plan_bd"].item() == 0.0
+    assert bd({"plan": near, **scene}, _batch())["plan_bd"].item() == pytest.approx(6 * 0.7, abs=1e-4)
+
+
+def test_boundary_zeroed_after_crossing():
+    plan = torch.tensor([[[2.0, 0.0], [4.0, 0.9], [6.0, 1.9], [8.0, 2.5], [10.0, 3.0], [12.0, 3.0]]])
+    scene = _map([_hline(1.5)], [1])
+    out = PlanBoundaryLoss()({"plan": plan, **scene}, _batch())["plan_bd"].item()
+    assert out == pytest.approx(0.4, abs=1e-4)  # only step 2 (d = 0.6); step 3 crosses, then 0
+    keep = PlanBoundaryLoss(stop_after_crossing=False)({"plan": plan, **scene}, _batch())["plan_bd"].item()
+    assert keep == pytest.approx(0.4 + 0.6 + 0.0, abs=1e-4)  # steps 3 (d = 0.4) too; others beyond 1 m
+
+
+# ---------------------------------------------------------------- direction
+
+
+def test_direction_hand_worked():
+    heading = 0.3
+    plan = (T[:, None] * 1.0 * torch.tensor([math.cos(heading), math.sin(heading)]))[None]
+    # divider y = 0.5: distances |y - 0.5| = 0.2, 0.09, 0.39, 0.68, 0.98, 1.27 (all within 2 m)
+    forward = _map([_hline(0.5)], [0])
+    backward = _map([_hline(0.5).flip(0)], [0])  # a divider has no direction: same loss
+    d = PlanDirectionLoss(weight=1.0)
+    assert d({"plan": plan, **forward}, _batch())["plan_dir"].item() == pytest.approx(6 * heading, abs=1e-4)
+    assert d({"plan": plan, **backward}, _batch())["plan_dir"].item() == pytest.approx(6 * heading, abs=1e-4)
+    # a divider 5 m away is ignored; an ego moving < 1 m is ignored
+    assert d({"plan": plan, **_map([_hline(8.0)], [0])}, _batch())["plan_dir"].item() == 0.0
+    assert d({"plan": plan * 0.1, **forward}, _batch())["plan_dir"].item() == 0.0
+    # aligned plan: zero
+    assert d({"plan": _straight_plan(0.0), **forward}, _batch())["plan_dir"].item() == pytest.approx(
+        0.0, abs=1e-5
+    )
+
+
+def test_direction_default_weight_is_half():
+    plan = (T[:, None] * torch.tensor([math.cos(0.3), math.sin(0.3)]))[None]
+    assert PlanDirectionLoss()({"plan": plan, **_map([_hline(0.5)], [0])}, _batch())["plan_dir"].item() == (
+        pytest.approx(0.5 * 6 * 0.3, abs=1e-4)
+    )
+
+
+# ---------------------------------------------------------------- empty scenes
+
+
+@pytest.mark.parametrize("num", [0, 3])
+def test_every_term_finite_without_predictions(num):
+    plan = _straight_plan().requires_grad_(True)
+    outputs = {
+        "plan": plan,
+        "agent_logits": class_logits([0] * num, confident=False)[None] if num else torch.zeros(1, 0, 5),
+        "motion_modes": torch.zeros(1, num, 6, 6, 2),
+        "motion_scores": torch.zeros(1, num, 6),
+        "map_points": torch.zeros(1, num, 20, 2),
+        "map_logits": class_logits([0] * num, confident=False)[None] if num else torch.zeros(1, 0, 5),
+    }
+    batch = _batch(1, _straight_plan(0.3))
+    total = 0.0
+    for term in (PlanCollisionLoss(), PlanBoundaryLoss(), PlanDirectionLoss(), PlanRegressionLoss()):
+        value = term(outputs, batch)[term.name]
+        assert torch.isfinite(value)
+        if term.name != "plan_reg":
+            assert value.item() == 0.0
+        total = total + value
+    total.backward()
+    assert torch.isfinite(plan.grad).all()

@@ -1,0 +1,87 @@
+"""Target head and completion head: the equations of NTT_METHOD.md sections 4-5, masking,
+permutation equivariance over candidates."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from ntt.model.planner.completion import CompletionHead
+from ntt.model.planner.target_head import TargetHead
+
+D, H = 16, 4
+
+
+def _inputs(B: int = 2, N: int = 7, Q: int = 5, seed: int = 0):
+    g = torch.Generator().manual_seed(seed)
+    cand = torch.randn(B, N, 2, generator=g) * 10
+    mask = torch.ones(B, N, dtype=torch.bool)
+    mask[1, -2:] = False
+    p = torch.randn(B, D, generator=g)
+    scene = torch.randn(B, Q, D, generator=g)
+    scene_mask = torch.ones(B, Q, dtype=torch.bool)
+    scene_mask[0, -1] = False
+    return cand, mask, p, scene, scene_mask
+
+
+def test_target_head_follows_the_equations():
+    torch.manual_seed(0)
+    head = TargetHead(D, H, num_blocks=1, position_scale=30.0).eval()
+    cand, mask, p, scene, scene_mask = _inputs()
+    f = head.g_1(cand / 30.0)  # F = g_1(F_t)
+    block = head.blocks[0]
+    f_1 = block.g_2(torch.cat([f, p[:, None].expand_as(f)], -1))  # F_1 = g_2(concat(F, P))
+    f_2 = block.attn(f_1, scene, kv_mask=scene_mask)  # F_2 = CrossAttention(F_1, E_s)
+    logits = head.g_3(torch.cat([p[:, None].expand_as(f_1), f_1, f_2], -1)).squeeze(-1)
+    out = head(cand, mask, p, scene, scene_mask)
+    torch.testing.assert_close(out[mask], logits[mask])
+    assert (out[~mask] == torch.finfo(out.dtype).min).all()
+    prob = out.softmax(-1)
+    torch.testing.assert_close(prob.sum(-1), torch.ones(2))
+    assert (prob[~mask] == 0).all()
+
+
+@pytest.mark.parametrize("num_blocks", [1, 2])
+def test_target_head_is_permutation_equivariant(num_blocks):
+    torch.manual_seed(1)
+    head = TargetHead(D, H, num_blocks=num_blocks).eval()
+    cand, mask, p, scene, scene_mask = _inputs()
+    perm = torch.randperm(cand.shape[1])
+    out = head(cand, mask, p, scene, scene_mask)
+    out_perm = head(cand[:, perm], mask[:, perm], p, scene, scene_mask)
+    torch.testing.assert_close(out_perm, out[:, perm])
+
+
+def test_masked_scene_tokens_are_ignored():
+    torch.manual_seed(2)
+    head = TargetHead(D, H).eval()
+    cand, mask, p, scene, scene_mask = _inputs()
+    changed = scene.clone()
+    changed[0, -1] = 100.0  # masked token of sample 0
+    torch.testing.assert_close(
+        head(cand, mask, p, changed, scene_mask), head(cand, mask, p, scene, scene_mask)
+    )
+
+
+def test_completion_follows_the_equations():
+    torch.manual_seed(3)
+    head = CompletionHead(D, H, num_steps=6, position_scale=30.0).eval()
+    _, _, p, scene, scene_mask = _inputs()
+    target = torch.tensor([[20.0, 1.0], [10.0, -3.0]])
+    q = p + head.g_4(target / 30.0)  # Q_ego = P + g_4(p_t)
+    q_attn = head.attn(q[:, None], scene, kv_mask=scene_mask)[:, 0]  # Q'_ego
+    offsets = head.g_5(torch.cat([q, q_attn], -1)).view(2, 6, 2)  # T_hat (per-step displacements)
+    plan = head(p, scene, scene_mask, target)
+    assert plan.shape == (2, 6, 2)
+    torch.testing.assert_close(plan, offsets.cumsum(dim=1))
+    torch.testing.assert_close(plan.diff(dim=1), offsets[:, 1:])
+
+
+def test_completion_target_argument_checked():
+    with_target, without = CompletionHead(D, H), CompletionHead(D, H, use_target=False)
+    _, _, p, scene, scene_mask = _inputs()
+    assert without.g_4 is None
+    with pytest.raises(ValueError, match="target_point"):
+        with_target(p, scene, scene_mask)
+    with pytest.raises(ValueError, match="target_point"):
+        without(p, scene, scene_mask, torch.zeros(2, 2))
