@@ -1,0 +1,38 @@
+# ntt-train: the root config. Every component is a config group whose files name their class by
+# `_target_` (the groups ARE the registry). Override on the command line, e.g.
+#   ntt-train experiment=quickstart            ntt-train -m model/planner=ntt,no_target,vad
+defaults:                       # composition order (later entries override earlier ones)
+  - data: procedural            # data set + LightningDataModule (conf/data)
+  - model: default              # NTTModel = encoder + map decoder + agent decoder + planner (conf/model)
+  - loss: default               # loss groups map / agent / target / plan and their term weights (conf/loss)
+  - stage: e2e                  # training stage: group weights w_m w_a w_t w_p, planner on/off (conf/stage)
+  - trainer: cpu                # lightning Trainer (conf/trainer)
+  - logger: csv                 # loggers, CSV always works (conf/logger)
+  - callbacks: default          # checkpointing, progress bar, lr monitor, BEV pictures (conf/callbacks)
+  - paths: default              # where logs, runs and data live (conf/paths)
+  - hydra: default              # deterministic run / sweep directories (conf/hydra)
+  - _self_                      # the keys below; the groups after it may override them
+  - optional experiment: null   # a preset reproducing one row of the paper's tables (conf/experiment)
+  - optional debug: null        # fast_dev_run / tiny-limits presets (conf/debug)
+
+task_name: train                # first level of the run directory: ${paths.log_dir}/${task_name}/...
+name: default                   # experiment name (the experiment files set it); names the run and sweep dirs
+seed: 0                         # seed_everything(seed, workers=True)
+run_name: ${name}_seed${seed}   # run directory name: deterministic (no timestamp) so resume=true finds it
+init_from: null                 # warm start: a (perception) checkpoint loaded non-strictly, keys reported
+resume: false                   # true: continue <run dir>/checkpoints/last.ckpt; or a path to a .ckpt
+train: true                     # run trainer.fit
+test: false                     # after training, evaluate the best checkpoint on the test split
+nav_points: 10                  # m, navigation points after the start the model is built for; must equal the data's
+
+optim:                          # AdamW + linear warm-up + cosine (ntt.lit.optim.OptimConfig)
+  lr: 1.0e-4                    # peak learning rate (paper: 1e-4)
+  weight_decay: 0.01            # AdamW weight decay (paper: 0.01)
+  betas: [0.9, 0.999]           # AdamW betas
+  warmup_steps: 500             # optimizer steps of linear warm-up (VAD: 500)
+  warmup_ratio: 0.3333333       # warm-up starts at this fraction of lr (VAD: 1/3)
+  min_lr_ratio: 1.0e-3          # the cosine ends at this fraction of lr
+
+metric:                         # planning metrics (ntt.metrics.planning); ego box placed on each waypoint
+  ego_length: 4.084             # ego box length (m, nuScenes ego)
+  ego_width: 1.85               # ego box width (m, nuScenes ego)

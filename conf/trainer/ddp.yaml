@@ -1,0 +1,10 @@
+# Lightning Trainer with DistributedDataParallel over every visible GPU (paper: 4 GPUs, batch 1 each).
+defaults:                       # composition order (later entries override earlier ones)
+  - gpu                         # start from conf/trainer/gpu.yaml
+  - _self_
+
+devices: -1                     # all visible GPUs
+strategy: ddp                   # one process per GPU; metrics are summed across them
+num_nodes: 1                    # machines
+sync_batchnorm: true            # BatchNorm statistics over all GPUs
+use_distributed_sampler: true   # shard the data between processes

@@ -1,0 +1,115 @@
+"""``ntt-train``: train one stage (perception or end to end) from the Hydra config ``conf/train.yaml``.
+
+    ntt-train experiment=quickstart
+    ntt-train experiment=table1_ntt init_from=logs/train/perception_seed0/checkpoints/last.ckpt
+    ntt-train experiment=quickstart resume=true          # continue a killed run in the same dir
+    ntt-train -m experiment=quickstart model/planner=ntt,no_target,vad seed=0,1
+
+Every job writes into its own deterministic run directory (``conf/hydra/default.yaml``): the
+resolved config (``.hydra/config.yaml`` and ``checkpoints/config.yaml``), checkpoints, logs, and
+one row of the results table (``results.csv`` / ``results.md``, in the sweep dir for ``-m``).
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import Any
+
+import hydra
+import lightning.pytorch as pl
+from hydra.core.hydra_config import HydraConfig
+from hydra.types import RunMode
+from lightning.pytorch.loggers import Logger, WandbLogger
+from omegaconf import DictConfig, OmegaConf
+
+from ntt.lit.checkpoint import init_from, resolve_resume
+from ntt.lit.config import adapt_to_planner, check_config, conf_dir, plain
+from ntt.lit.logging import append_results, is_table_metric, wandb_run_id
+from ntt.lit.module import NTTLitModule
+
+log = logging.getLogger(__name__)
+
+
+def build_loggers(cfg: DictConfig, run_dir: Path) -> list[Logger]:
+    """Instantiate every logger of ``cfg.logger``; wandb gets the run directory's stored id."""
+    loggers = []
+    for name, spec in (cfg.get("logger") or {}).items():
+        if spec is None:
+            continue
+        extra = {"id": wandb_run_id(run_dir)} if name == "wandb" else {}
+        loggers.append(hydra.utils.instantiate(spec, **extra))
+    return loggers
+
+
+def results_row(cfg: DictConfig, trainer: pl.Trainer, metrics: dict[str, float]) -> dict[str, Any]:
+    """One results-table row: the job's identity, its best checkpoint and its final metrics."""
+    ckpt = trainer.checkpoint_callback
+    overrides = HydraConfig.get().overrides.task if HydraConfig.initialized() else []
+    row: dict[str, Any] = {
+        "run": cfg.run_name,
+        "stage": cfg.stage.name,
+        "planner": str(OmegaConf.select(cfg, "model.planner._target_", default="none")).rsplit(".", 1)[-1],
+        "seed": cfg.seed,
+        "overrides": " ".join(overrides),
+        "best_ckpt": getattr(ckpt, "best_model_path", "") or "",
+    }
+    row.update({k: round(v, 6) for k, v in sorted(metrics.items()) if is_table_metric(k)})
+    return row
+
+
+def results_dir(run_dir: Path) -> Path:
+    """The sweep directory in a multirun (one table for every job), else the run directory."""
+    if HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN:
+        return Path(HydraConfig.get().sweep.dir)
+    return run_dir
+
+
+def train(cfg: DictConfig) -> dict[str, float]:
+    """Check the config, build data / module / trainer, fit (and test); return the final metrics."""
+    adapt_to_planner(cfg)
+    check_config(cfg)
+    pl.seed_everything(int(cfg.seed), workers=True)
+    run_dir = Path(cfg.paths.output_dir)
+    ckpt_dir = (
+        Path(cfg.callbacks.model_checkpoint.dirpath) if cfg.get("callbacks") else run_dir / "checkpoints"
+    )
+    ckpt_path = resolve_resume(cfg.resume, ckpt_dir) if cfg.train else None
+
+    datamodule = hydra.utils.instantiate(cfg.data)
+    module = NTTLitModule.from_config(cfg)
+    if cfg.init_from is not None and ckpt_path is None:
+        init_from(module, cfg.init_from)
+    callbacks = [hydra.utils.instantiate(c) for c in (cfg.get("callbacks") or {}).values() if c is not None]
+    loggers = build_loggers(cfg, run_dir)
+    trainer: pl.Trainer = hydra.utils.instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False)
+
+    if trainer.is_global_zero:
+        ckpt_dir.mkdir(parents=True, exist_ok=True)
+        (ckpt_dir / "config.yaml").write_text(OmegaConf.to_yaml(OmegaConf.create(plain(cfg))))
+    if cfg.train:
+        trainer.fit(module, datamodule=datamodule, ckpt_path=ckpt_path, weights_only=True)
+    metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}
+    if cfg.test:
+        best = getattr(trainer.checkpoint_callback, "best_model_path", "") or None
+        trainer.test(module, datamodule=datamodule, ckpt_path=best if cfg.train else None, weights_only=True)
+        metrics.update({k: float(v) for k, v in trainer.callback_metrics.items()})
+    if trainer.is_global_zero:
+        path = append_results(results_dir(run_dir), results_row(cfg, trainer, metrics))
+        log.info("results table: %s", path)
+    if any(isinstance(lg, WandbLogger) for lg in loggers):
+        import wandb
+
+        wandb.finish()
+    return metrics
+
+
+@hydra.main(config_path=str(conf_dir()), config_name="train", version_base="1.3")
+def main(cfg: DictConfig) -> float | None:
+    """Entry point; returns the stage's monitored metric (for sweepers) when it was logged."""
+    metrics = train(cfg)
+    return metrics.get(cfg.stage.monitor)
+
+
+if __name__ == "__main__":
+    main()

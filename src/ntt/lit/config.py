@@ -1,0 +1,85 @@
+"""The run config: where ``conf/`` is, the ``ntt_repo_root`` resolver, and the checks that stop a
+bad config before any training starts."""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import Any
+
+from hydra.utils import get_class
+from omegaconf import DictConfig, OmegaConf, open_dict
+
+import ntt
+from ntt.lit.objective import check_weights
+
+log = logging.getLogger(__name__)
+REPO_ROOT = Path(ntt.__file__).resolve().parents[2]
+PLANNER_GROUPS = ("target", "plan")
+
+OmegaConf.register_new_resolver("ntt_repo_root", lambda: str(REPO_ROOT), replace=True)
+
+
+def conf_dir() -> Path:
+    """The repository's ``conf/`` (the package is installed editable from the repository)."""
+    path = REPO_ROOT / "conf"
+    if not (path / "train.yaml").is_file():
+        raise FileNotFoundError(
+            f"the Hydra configs are not at {path}: ntt must be installed editable from its repository "
+            "(pip install -e .), or pass --config-dir"
+        )
+    return path
+
+
+def plain(cfg: DictConfig) -> dict[str, Any]:
+    """The resolved config as plain dicts / lists / scalars (safe for ``weights_only`` loading)."""
+    return OmegaConf.to_container(cfg, resolve=True, throw_on_missing=True)
+
+
+def data_nav_points(data_cfg: DictConfig) -> int:
+    """m of the data config: the effective ``sample.nav.num_points`` (dataclass default where the
+    yaml leaves it out). ``data_cfg`` is the datamodule config; its data-set section is its
+    ``data`` argument when it has one."""
+    from ntt.data.sources import sample_config
+
+    section = data_cfg.get("data", data_cfg) if isinstance(data_cfg.get("data"), DictConfig) else data_cfg
+    return int(sample_config(OmegaConf.to_container(section, resolve=True)).nav.num_points)
+
+
+def check_config(cfg: DictConfig) -> None:
+    """ValueError with a plain message for a config that must not start training: a negative or
+    missing stage weight, a planner loss while the planner is off, a navigation-path length m that
+    differs between model and data, a missing ``init_from`` checkpoint."""
+    weights = check_weights(cfg.stage.weights, f"stage={cfg.stage.name}: stage.weights")
+    if not cfg.stage.run_planner and any(weights.get(g, 0.0) > 0 for g in PLANNER_GROUPS):
+        raise ValueError(
+            f"stage={cfg.stage.name}: run_planner is false but the target / plan weights are "
+            f"{[weights.get(g) for g in PLANNER_GROUPS]}; set them to 0 or run the planner"
+        )
+    m_data = data_nav_points(cfg.data)
+    if int(cfg.nav_points) != int(m_data):
+        raise ValueError(
+            f"navigation path length mismatch: the model is configured for nav_points={cfg.nav_points} "
+            f"but the data gives m={m_data} (data.sample.nav.num_points); make them equal"
+        )
+    if cfg.init_from is not None and not Path(str(cfg.init_from)).is_file():
+        raise ValueError(
+            f"init_from: checkpoint not found: {cfg.init_from} (train stage 1 first, e.g. "
+            "`ntt-train experiment=perception`, or pass init_from=null to start from scratch)"
+        )
+
+
+def adapt_to_planner(cfg: DictConfig) -> None:
+    """L_target applies only to planners with a target module (``TargetPlanner`` subclasses):
+    for another planner (no_target, vad) a target weight > 0 is set to 0 *in the config*, with a
+    warning, so that ``-m model/planner=ntt,no_target,vad`` sweeps work and the saved config says
+    what was trained."""
+    from ntt.model.planner import TargetPlanner
+
+    target = OmegaConf.select(cfg, "model.planner._target_")
+    if target is None or issubclass(get_class(target), TargetPlanner):
+        return
+    if cfg.stage.weights.get("target", 0.0) > 0:
+        log.warning("planner %s has no target module: stage.weights.target set to 0", target)
+        with open_dict(cfg):
+            cfg.stage.weights.target = 0.0

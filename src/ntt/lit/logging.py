@@ -1,0 +1,175 @@
+"""What a run leaves behind besides checkpoints: BEV pictures of validation samples, the wandb
+run id of the run directory (so a resumed run continues the same wandb run) and the results
+table of a sweep (one row per job, CSV + Markdown)."""
+
+from __future__ import annotations
+
+import csv
+import uuid
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import lightning.pytorch as pl
+import matplotlib
+import numpy as np
+import torch
+from lightning.pytorch.loggers import TensorBoardLogger, WandbLogger
+from torch import Tensor
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+MAP_COLOURS = ("tab:orange", "tab:red", "tab:purple", "tab:gray")  # divider, boundary, crossing, centerline
+
+
+def _box_outline(box: np.ndarray) -> np.ndarray:
+    """Closed outline (5, 2) of an (x, y, length, width, yaw) box."""
+    x, y, length, width, yaw = box
+    c, s = np.cos(yaw), np.sin(yaw)
+    local = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1], [1, 1]]) * [length / 2, width / 2]
+    return local @ np.array([[c, s], [-s, c]]) + [x, y]
+
+
+def _plot(ax, xy: np.ndarray, *args, **kwargs) -> None:
+    """Plot ego-frame points (N, 2) with x forward pointing up and y left pointing left."""
+    ax.plot(xy[:, 1], xy[:, 0], *args, **kwargs)
+
+
+def draw_bev(batch: Mapping[str, Tensor], outputs: Mapping[str, Tensor], i: int, score: float = 0.5):
+    """Matplotlib figure of sample ``i``: GT map (solid) and decoded map (dashed, class score >=
+    ``score``), GT agents (grey) and decoded agents (red), the navigation path, the GT plan, the
+    plan and the target candidates coloured by probability (target point starred)."""
+    b = {k: v[i].detach().float().cpu().numpy() for k, v in batch.items() if torch.is_tensor(v)}
+    o = {k: v[i].detach().float().cpu().numpy() for k, v in outputs.items() if torch.is_tensor(v)}
+    fig, ax = plt.subplots(figsize=(4, 7), dpi=80)
+    for pts, cls, ok in zip(b["map_points"], b["map_class"], b["map_mask"], strict=True):
+        if ok:
+            _plot(ax, pts, color=MAP_COLOURS[int(cls)], lw=1.5, alpha=0.6)
+    if "map_logits" in o:
+        probs = torch.from_numpy(o["map_logits"]).softmax(-1)[:, :-1].numpy()
+        for pts, p in zip(o["map_points"], probs, strict=True):
+            if p.max() >= score:
+                _plot(ax, pts, "--", color=MAP_COLOURS[int(p.argmax())], lw=1.0)
+    for box, ok in zip(b["agent_box"], b["agent_mask"], strict=True):
+        if ok:
+            _plot(ax, _box_outline(box), color="0.4", lw=1.0)
+    if "agent_logits" in o:
+        probs = torch.from_numpy(o["agent_logits"]).softmax(-1)[:, :-1].numpy()
+        for box, p in zip(o["agent_box"], probs, strict=True):
+            if p.max() >= score:
+                _plot(ax, _box_outline(box), color="tab:red", lw=0.8)
+    _plot(ax, b["nav_path"], ":", color="k", lw=1.0, label="navigation path")
+    _plot(ax, _box_outline(np.array([0, 0, *b["ego_size"], 0])), color="tab:blue", lw=1.5)
+    _plot(ax, np.concatenate([[[0, 0]], b["ego_future"][:, :2]]), "o-", color="tab:green", ms=3, label="GT")
+    if "target_candidates" in o:
+        logits = np.where(o["target_mask"] > 0, o["target_logits"], -np.inf)
+        prob = np.exp(logits - logits.max())
+        prob /= prob.sum()
+        c = o["target_candidates"]
+        sc = ax.scatter(c[:, 1], c[:, 0], c=prob, s=6, cmap="viridis", vmin=0.0)
+        fig.colorbar(sc, ax=ax, fraction=0.04, label="target probability")
+        ax.scatter(o["target_point"][1], o["target_point"][0], marker="*", s=120, color="tab:pink", zorder=5)
+    if "plan" in o:
+        _plot(ax, np.concatenate([[[0, 0]], o["plan"]]), "o-", color="tab:blue", ms=3, label="plan")
+    ax.set_xlim(15, -15)
+    ax.set_ylim(-30, 30)
+    ax.set_aspect("equal")
+    ax.legend(loc="lower left", fontsize=6)
+    fig.tight_layout()
+    return fig
+
+
+def figure_to_array(fig) -> np.ndarray:
+    """RGB uint8 (H, W, 3) of a matplotlib figure (closes it)."""
+    fig.canvas.draw()
+    arr = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+    plt.close(fig)
+    return arr
+
+
+class BEVPictures(pl.Callback):
+    """BEV pictures of the first ``num_samples`` samples of the first validation batch, every
+    ``every_n_epochs`` epochs: to wandb / tensorboard when those loggers are active, otherwise
+    to ``out_dir/epoch<E>_sample<i>.png``."""
+
+    def __init__(self, out_dir: str, num_samples: int = 4, every_n_epochs: int = 1, score: float = 0.5):
+        if num_samples < 0 or every_n_epochs < 1:
+            raise ValueError("BEVPictures: need num_samples >= 0 and every_n_epochs >= 1")
+        self.out_dir, self.num_samples, self.every_n_epochs, self.score = (
+            Path(out_dir),
+            num_samples,
+            every_n_epochs,
+            score,
+        )
+
+    def on_validation_batch_end(
+        self, trainer, pl_module, outputs, batch, batch_idx, dataloader_idx=0
+    ) -> None:
+        if (
+            batch_idx != 0
+            or dataloader_idx != 0
+            or trainer.sanity_checking
+            or not trainer.is_global_zero
+            or trainer.current_epoch % self.every_n_epochs
+            or not isinstance(outputs, Mapping)
+        ):
+            return
+        n = min(self.num_samples, batch["ego_future"].shape[0])
+        images = [figure_to_array(draw_bev(batch, outputs, i, self.score)) for i in range(n)]
+        sent = False
+        for logger in trainer.loggers:
+            if isinstance(logger, WandbLogger):
+                logger.log_image("val/bev", images=images, step=trainer.global_step)
+                sent = True
+            elif isinstance(logger, TensorBoardLogger):
+                for i, img in enumerate(images):
+                    logger.experiment.add_image(f"val/bev_{i}", img, trainer.global_step, dataformats="HWC")
+                sent = True
+        if not sent:
+            self.out_dir.mkdir(parents=True, exist_ok=True)
+            for i, img in enumerate(images):
+                plt.imsave(self.out_dir / f"epoch{trainer.current_epoch:03d}_sample{i}.png", img)
+
+
+def wandb_run_id(run_dir: str | Path) -> str:
+    """The wandb run id of ``run_dir`` (``wandb_id.txt``), created on first use, so that a run
+    resumed in the same directory logs into the same wandb run."""
+    path = Path(run_dir) / "wandb_id.txt"
+    if path.is_file():
+        return path.read_text().strip()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    run_id = uuid.uuid4().hex[:12]
+    path.write_text(run_id + "\n")
+    return run_id
+
+
+def _fmt(v: Any) -> str:
+    return f"{v:.4f}" if isinstance(v, float) else str(v)
+
+
+def is_table_metric(key: str) -> bool:
+    """Metrics of the results table: ``val/`` and ``test/`` L2, collision and total loss (the
+    loss sub-terms stay in the loggers)."""
+    split, _, name = key.partition("/")
+    return split in ("val", "test") and (name == "loss" or name.split("/")[-1].startswith(("l2_", "col_")))
+
+
+def append_results(table_dir: str | Path, row: Mapping[str, Any], stem: str = "results") -> Path:
+    """Append ``row`` to ``table_dir/<stem>.csv`` (columns = union over rows) and rewrite
+    ``<stem>.md`` from it; returns the CSV path. One writer at a time (the basic launcher runs
+    jobs in sequence)."""
+    table_dir = Path(table_dir)
+    table_dir.mkdir(parents=True, exist_ok=True)
+    path = table_dir / f"{stem}.csv"
+    rows = list(csv.DictReader(path.open())) if path.is_file() else []
+    rows.append({k: _fmt(v) for k, v in row.items()})
+    cols = list(dict.fromkeys(k for r in rows for k in r))
+    with path.open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=cols, restval="")
+        w.writeheader()
+        w.writerows(rows)
+    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    lines += ["| " + " | ".join(r.get(c, "") for c in cols) + " |" for r in rows]
+    (table_dir / f"{stem}.md").write_text("\n".join(lines) + "\n")
+    return path

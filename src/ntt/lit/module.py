@@ -1,0 +1,142 @@
+"""The LightningModule of both training stages (perception, end to end).
+
+One module, two stages: the stage config sets the loss-group weights and whether the planner runs
+(``run_planner``; False in the perception stage, so the planner's parameters get no gradient).
+Validation / test compute the objective (``val/loss``) and, when the planner runs, the planning
+metrics L2 and collision @ 1 / 2 / 3 s on all samples and on the turning subset
+(``turn/...``; **the turning flag is derived from the GT future: a LEAK used only to select the
+Table 3 subset**, never as a model input).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import hydra
+import lightning.pytorch as pl
+from omegaconf import DictConfig, OmegaConf
+from torch import Tensor, nn
+
+from ntt.lit.config import plain
+from ntt.lit.objective import Objective
+from ntt.lit.optim import OptimConfig, build_optimizer
+from ntt.metrics.planning import PlanCollision, PlanL2
+
+
+class PlanMetrics(nn.Module):
+    """PlanL2 + PlanCollision over all samples and over the turning subset (LEAK-selected)."""
+
+    def __init__(self, ego_length: float = 4.084, ego_width: float = 1.85):
+        super().__init__()
+        self.l2, self.l2_turn = PlanL2(), PlanL2()
+        self.col = PlanCollision(ego_length, ego_width)
+        self.col_turn = PlanCollision(ego_length, ego_width)
+
+    def update(self, plan: Tensor, batch: Mapping[str, Tensor]) -> None:
+        gt, mask = batch["ego_future"], batch["ego_future_mask"]
+        agents = (batch["agent_box"], batch["agent_future"], batch["agent_future_mask"], batch["agent_mask"])
+        turning = batch["turning"].bool()  # LEAK (from GT future): subset selection only
+        for l2, col, where in ((self.l2, self.col, None), (self.l2_turn, self.col_turn, turning)):
+            l2.update(plan, gt, mask, where=where)
+            col.update(plan, gt, mask, *agents, where=where)
+
+    def compute_and_reset(self) -> dict[str, Tensor]:
+        out = {**self.l2.compute(), **self.col.compute()}
+        out.update({f"turn/{k}": v for k, v in {**self.l2_turn.compute(), **self.col_turn.compute()}.items()})
+        for m in (self.l2, self.l2_turn, self.col, self.col_turn):
+            m.reset()
+        return out
+
+
+class NTTLitModule(pl.LightningModule):
+    """Trains / evaluates ``model`` (``NTTModel``: ``forward(batch, run_planner) -> dict``).
+
+    Args:
+        model: the network.
+        objective: the weighted loss groups (:class:`~ntt.lit.objective.Objective`).
+        optim: AdamW + warm-up + cosine settings.
+        run_planner: run the planner (False in the perception stage).
+        metric: ``PlanMetrics`` kwargs (ego box size).
+        nav_points: m the model is configured for; a batch whose ``nav_path`` is not (B, m + 1, 2)
+            stops with a ValueError (None: unchecked).
+        config: the resolved run config as plain values; saved as the checkpoint's only
+            hyperparameter so checkpoints load with ``torch.load(weights_only=True)``.
+    """
+
+    def __init__(
+        self,
+        model: nn.Module,
+        objective: Objective,
+        optim: OptimConfig,
+        run_planner: bool = True,
+        metric: Mapping[str, float] | None = None,
+        nav_points: int | None = None,
+        config: dict[str, Any] | None = None,
+    ):
+        super().__init__()
+        if not run_planner and any(objective.active(g) for g in ("target", "plan") if g in objective.weights):
+            raise ValueError("stage.run_planner is false but the target / plan losses have weight > 0")
+        self.model, self.objective, self.optim_cfg, self.run_planner = model, objective, optim, run_planner
+        self.nav_points = nav_points
+        self.save_hyperparameters({"config": config or {}})
+        self.metrics = nn.ModuleDict({s: PlanMetrics(**(metric or {})) for s in ("val", "test")})
+
+    @classmethod
+    def from_config(cls, cfg: DictConfig | Mapping[str, Any]) -> NTTLitModule:
+        """Build from a run config (``conf/train.yaml`` composed, or a checkpoint's saved config)."""
+        cfg = cfg if isinstance(cfg, DictConfig) else OmegaConf.create(cfg)
+        model = hydra.utils.instantiate(cfg.model, _convert_="all")
+        groups = hydra.utils.instantiate(cfg.loss, _convert_="all")
+        objective = Objective(groups, OmegaConf.to_container(cfg.stage.weights, resolve=True))
+        optim = OptimConfig(**OmegaConf.to_container(cfg.optim, resolve=True))
+        metric = OmegaConf.to_container(cfg.metric, resolve=True)
+        run_planner = bool(cfg.stage.run_planner)
+        return cls(model, objective, optim, run_planner, metric, int(cfg.nav_points), config=plain(cfg))
+
+    def forward(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
+        m = self.nav_points
+        if m is not None and tuple(batch["nav_path"].shape[1:]) != (m + 1, 2):
+            raise ValueError(
+                f"nav_path has shape {tuple(batch['nav_path'].shape)} but the model is configured for "
+                f"nav_points={m}, i.e. (B, {m + 1}, 2)"
+            )
+        return self.model(batch, run_planner=self.run_planner)
+
+    def training_step(self, batch: dict[str, Tensor], batch_idx: int) -> Tensor:
+        loss, logs = self.objective(self(batch), batch)
+        bs = batch["ego_future"].shape[0]
+        self.log_dict({f"train/{k}": v for k, v in logs.items()}, batch_size=bs, on_step=True, on_epoch=True)
+        self.log("train/loss_step", logs["loss"], prog_bar=True, batch_size=bs, logger=False)
+        return loss
+
+    def _eval_step(self, split: str, batch: dict[str, Tensor]) -> dict[str, Tensor]:
+        outputs = self(batch)
+        _, logs = self.objective(outputs, batch)
+        bs = batch["ego_future"].shape[0]
+        self.log_dict({f"{split}/{k}": v for k, v in logs.items()}, batch_size=bs, sync_dist=True)
+        if self.run_planner:
+            self.metrics[split].update(outputs["plan"], batch)
+        return {k: v.detach() for k, v in outputs.items()}
+
+    def validation_step(self, batch: dict[str, Tensor], batch_idx: int) -> dict[str, Tensor]:
+        return self._eval_step("val", batch)
+
+    def test_step(self, batch: dict[str, Tensor], batch_idx: int) -> dict[str, Tensor]:
+        return self._eval_step("test", batch)
+
+    def _log_metrics(self, split: str) -> None:
+        if self.run_planner:
+            values = self.metrics[split].compute_and_reset()
+            self.log_dict({f"{split}/{k}": v for k, v in values.items()}, prog_bar=False)
+
+    def on_validation_epoch_end(self) -> None:
+        self._log_metrics("val")
+
+    def on_test_epoch_end(self) -> None:
+        self._log_metrics("test")
+
+    def configure_optimizers(self) -> dict[str, Any]:
+        total = int(self.trainer.estimated_stepping_batches)
+        opt, sched = build_optimizer(self, self.optim_cfg, total)
+        return {"optimizer": opt, "lr_scheduler": {"scheduler": sched, "interval": "step", "name": "lr"}}

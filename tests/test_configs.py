@@ -1,0 +1,120 @@
+"""The Hydra tree: every experiment / group option composes and resolves, every yaml key is
+commented, and bad values stop before training with a clear message."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+from hydra.errors import HydraException
+from omegaconf import OmegaConf
+
+from ntt.lit.config import check_config, conf_dir, plain
+
+CONF = conf_dir()
+EXPERIMENTS = sorted(p.stem for p in (CONF / "experiment").glob("*.yaml"))
+KEY = re.compile(r"^\s*(- )?[\w/@.\-]+:(\s|$)")
+# the training tree (conf/data and the model sub-groups belong to the data / model code)
+TRAINING_TREE = ("train.yaml", "eval.yaml", "model/default.yaml", "stage", "loss", "trainer", "logger")
+TRAINING_TREE += ("callbacks", "paths", "experiment", "debug", "hydra")
+
+
+def compose_train(*overrides: str, tmp: Path | None = None):
+    base = [f"paths.output_dir={tmp or '/tmp/ntt-run'}"]
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        return compose(config_name="train", overrides=[*base, *overrides])
+
+
+def test_conf_dir_found_from_the_package():
+    assert (CONF / "train.yaml").is_file() and (CONF / "eval.yaml").is_file()
+
+
+def test_paper_tables_have_experiments():
+    expected = {"quickstart", "perception", "table1_ntt", "table1_vad", "table2_no_target"}
+    expected |= {"table3_target_emb", "table3_target_cmd"}
+    assert expected <= set(EXPERIMENTS)
+
+
+@pytest.mark.parametrize("experiment", EXPERIMENTS)
+def test_every_experiment_composes_and_resolves(experiment):
+    cfg = compose_train(f"experiment={experiment}")
+    values = plain(cfg)  # every interpolation resolves
+    assert values["name"] == experiment
+    assert values["model"]["_target_"] == "ntt.model.ntt_model.NTTModel"
+    assert values["stage"]["name"] in ("perception", "e2e")
+    if values["stage"]["name"] == "perception":
+        assert values["stage"]["weights"] == {"map": 1.0, "agent": 0.25, "target": 0.0, "plan": 0.0}
+        assert not values["stage"]["run_planner"]
+    else:
+        assert values["stage"]["weights"]["plan"] == 1.0 and values["stage"]["run_planner"]
+
+
+@pytest.mark.parametrize(
+    "group", ["model/planner", "stage", "trainer", "logger", "debug", "data", "model/encoder"]
+)
+def test_every_group_option_composes(group):
+    for option in sorted(p.stem for p in (CONF / group).glob("*.yaml")):
+        cfg = compose_train(f"{group}={option}")
+        plain(cfg)
+
+
+def test_stage_weights_and_plan_term_weights_match_the_paper():
+    cfg = compose_train("stage=e2e")
+    assert dict(cfg.stage.weights) == {"map": 1.0, "agent": 0.25, "target": 0.2, "plan": 1.0}
+    plan = {k: v.weight for k, v in cfg.loss.plan.items()}
+    assert plan == {"collision": 1.0, "boundary": 1.0, "direction": 0.5, "regression": 1.0}
+    assert cfg.optim.lr == 1e-4 and cfg.optim.weight_decay == 0.01
+    assert cfg.callbacks.model_checkpoint.save_last and cfg.callbacks.model_checkpoint.monitor == "val/l2_avg"
+    assert compose_train("stage=perception").callbacks.model_checkpoint.monitor == "val/loss"
+
+
+def test_run_dir_is_deterministic_not_a_timestamp():
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        cfg = compose(
+            config_name="train", overrides=["experiment=quickstart", "seed=3"], return_hydra_config=True
+        )
+    assert cfg.hydra.run.dir == f"{cfg.paths.log_dir}/train/quickstart_seed3"  # same every time
+    assert OmegaConf.to_container(cfg, resolve=False)["run_name"] == "${name}_seed${seed}"
+
+
+def test_every_yaml_key_is_commented():
+    bad = []
+    for path in sorted(CONF.rglob("*.yaml")):
+        rel = str(path.relative_to(CONF))
+        if not any(rel == t or rel.startswith(t + "/") for t in TRAINING_TREE):
+            continue
+        for n, line in enumerate(path.read_text().splitlines(), 1):
+            if KEY.match(line) and "#" not in line:
+                bad.append(f"{path.relative_to(CONF)}:{n}: {line.strip()}")
+    assert not bad, "uncommented keys:\n" + "\n".join(bad)
+
+
+# ---------------------------------------------------------------- bad configs
+
+
+def test_unknown_planner_is_a_clear_hydra_error():
+    with pytest.raises(HydraException, match="nope"):
+        compose_train("model/planner=nope")
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        ("stage.weights.plan=-1.0", "must be >= 0"),
+        ("nav_points=8", "navigation path length mismatch"),
+        ("data.sample.nav.num_points=12", "navigation path length mismatch"),
+        ("init_from=/does/not/exist.ckpt", "init_from: checkpoint not found"),
+        ("stage=perception stage.weights.plan=1.0", "run_planner is false"),
+    ],
+)
+def test_bad_values_stop_before_training(override, message):
+    cfg = compose_train(*override.split())
+    with pytest.raises(ValueError, match=message):
+        check_config(cfg)
+
+
+def test_good_config_passes_the_checks():
+    for experiment in ("quickstart", "perception"):
+        check_config(compose_train(f"experiment={experiment}"))

@@ -1,0 +1,276 @@
+"""Both training stages end to end on a tiny generated data set with the real pipeline and model:
+fast_dev_run, perception -> e2e via init_from, eval from a checkpoint, gradients per stage, the
+multirun CLI. Sizes are tiny (2 + 1 + 1 scenarios of 8 s, D = 32, 1-2 batches) for 2-core CI."""
+
+from __future__ import annotations
+
+import csv
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+from fake_batch import fake_batch
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+
+from ntt.cli.eval import evaluate
+from ntt.cli.train import train
+from ntt.lit.checkpoint import init_from
+from ntt.lit.config import conf_dir
+from ntt.lit.module import NTTLitModule
+
+CONF = str(conf_dir())
+TINY_DATA = [
+    "data.num_train=2",
+    "data.num_val=1",
+    "data.num_test=1",
+    "data.traffic.duration_s=8",
+    "data.num_workers=0",
+    "data.workers=1",
+    "data.batch_size=2",
+]
+TINY_MODEL = [
+    "model.encoder.dim=32",
+    "model.encoder.widths=[16,32,32]",
+    "model.map_decoder.dim=32",
+    "model.map_decoder.num_queries=8",
+    "model.map_decoder.num_layers=1",
+    "model.map_decoder.ffn_dim=64",
+    "model.agent_decoder.dim=32",
+    "model.agent_decoder.num_queries=8",
+    "model.agent_decoder.num_layers=1",
+    "model.agent_decoder.ffn_dim=64",
+    "model.planner.dim=32",
+]
+TINY_TRAIN = [
+    "trainer.max_epochs=1",
+    "+trainer.limit_train_batches=2",
+    "+trainer.limit_val_batches=1",
+    "+trainer.limit_test_batches=1",
+    "trainer.log_every_n_steps=1",
+    "optim.warmup_steps=1",
+    "callbacks.bev_pictures.num_samples=1",
+]
+
+
+@pytest.fixture(scope="session")
+def data_root(tmp_path_factory) -> Path:
+    """One data cache for every test of the session (built on first use by the DataModule)."""
+    return tmp_path_factory.mktemp("data")
+
+
+def tiny(data_root: Path, log_dir: Path, *overrides: str) -> list[str]:
+    return [
+        f"paths.data_dir={data_root}",
+        f"paths.log_dir={log_dir}",
+        *TINY_DATA,
+        *TINY_MODEL,
+        *TINY_TRAIN,
+        *overrides,
+    ]
+
+
+def compose_train(data_root: Path, log_dir: Path, *overrides: str):
+    """The train config as ``ntt-train`` would see it, its run dir under ``log_dir``."""
+    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+        cfg = compose(config_name="train", overrides=tiny(data_root, log_dir, *overrides))
+    run_dir = log_dir / "train" / cfg.run_name
+    cfg.paths.output_dir = str(run_dir)
+    return cfg
+
+
+def is_plain(x) -> bool:
+    if isinstance(x, dict):
+        return all(isinstance(k, str) and is_plain(v) for k, v in x.items())
+    if isinstance(x, list):
+        return all(is_plain(v) for v in x)
+    return x is None or isinstance(x, str | int | float | bool)
+
+
+@pytest.mark.parametrize("stage", ["perception", "e2e"])
+def test_fast_dev_run_both_stages(data_root, tmp_path, stage):
+    metrics = train(compose_train(data_root, tmp_path, f"stage={stage}", "debug=fast_dev_run"))
+    assert torch.isfinite(torch.tensor(metrics["train/loss"]))
+    assert ("val/l2_avg" in metrics) == (stage == "e2e")  # the planner runs only end to end
+
+
+@pytest.fixture(scope="module")
+def perception_run(data_root, tmp_path_factory):
+    log_dir = tmp_path_factory.mktemp("logs")
+    cfg = compose_train(data_root, log_dir, "experiment=perception")
+    metrics = train(cfg)
+    return log_dir, Path(cfg.paths.output_dir), metrics
+
+
+def test_perception_checkpoint_loads_weights_only_with_plain_config(perception_run):
+    _, run_dir, metrics = perception_run
+    assert "val/loss" in metrics and "val/l2_avg" not in metrics
+    ckpt_dir = run_dir / "checkpoints"
+    ckpt = torch.load(ckpt_dir / "last.ckpt", map_location="cpu", weights_only=True)  # default-safe
+    config = ckpt["hyper_parameters"]["config"]
+    assert is_plain(config) and config["stage"]["name"] == "perception"
+    assert OmegaConf.to_container(OmegaConf.load(ckpt_dir / "config.yaml")) == config
+    assert list(ckpt_dir.glob("best-*.ckpt"))  # best by val/loss, beside last.ckpt
+    assert (run_dir / "results.csv").is_file() and list((run_dir / "bev").glob("*.png"))
+
+
+def test_init_from_loads_matching_weights_and_reports_keys(data_root, perception_run):
+    log_dir, run_dir, _ = perception_run
+    ckpt = run_dir / "checkpoints" / "last.ckpt"
+    state = torch.load(ckpt, weights_only=True)["state_dict"]
+    module = NTTLitModule.from_config(compose_train(data_root, log_dir, "experiment=table1_ntt"))
+    report = init_from(module, ckpt)
+    assert not report.missing and not report.unexpected and not report.mismatched
+    own = module.state_dict()
+    assert all(torch.equal(own[k], state[k]) for k in report.loaded)
+    # another planner: its keys are missing, the perception planner's unexpected, the rest loads
+    vad = NTTLitModule.from_config(compose_train(data_root, log_dir, "experiment=table1_vad"))
+    report = init_from(vad, ckpt)
+    assert report.missing and all(k.startswith("model.planner.") for k in report.missing)
+    assert report.unexpected and all(k.startswith("model.planner.") for k in report.unexpected)
+    assert any(k.startswith("model.encoder.") for k in report.loaded)
+
+
+def test_e2e_from_perception_then_eval_reproduces_the_metrics(data_root, perception_run):
+    log_dir, _, _ = perception_run
+    cfg = compose_train(data_root, log_dir, "experiment=table1_ntt")  # init_from = perception last.ckpt
+    metrics = train(cfg)
+    assert {"val/l2_1s", "val/l2_avg", "val/col_3s", "val/turn/l2_avg"} <= set(metrics)
+    assert "train/loss/plan_reg" in metrics and "train/loss_group/plan" in metrics
+    run_dir = Path(cfg.paths.output_dir)
+    rows = list(csv.DictReader((run_dir / "results.csv").open()))
+    assert len(rows) == 1 and rows[0]["stage"] == "e2e" and float(rows[0]["val/l2_avg"]) >= 0
+    # ntt-eval on the same batch as the last validation reproduces its numbers
+    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+        ecfg = compose(
+            config_name="eval",
+            overrides=[
+                f"ckpt_path={run_dir / 'checkpoints' / 'last.ckpt'}",
+                f"paths.output_dir={log_dir / 'eval'}",
+                "split=val",
+                "+trainer.limit_val_batches=1",
+            ],
+        )
+    out = evaluate(ecfg)
+    assert out["val/l2_avg"] == pytest.approx(metrics["val/l2_avg"], rel=1e-5)
+    assert out["val/col_avg"] == pytest.approx(metrics["val/col_avg"], abs=1e-5)
+    assert "val/l2_avg" in (log_dir / "eval" / "metrics.md").read_text()
+    ecfg.split = "test"
+    assert "test/l2_avg" in evaluate(ecfg)
+
+
+def _grads(module: NTTLitModule, batch) -> dict[str, bool]:
+    module.train()
+    loss, _ = module.objective(module(batch), batch)
+    loss.backward()
+    return {n: p.grad is not None for n, p in module.named_parameters() if p.requires_grad}
+
+
+def test_e2e_every_parameter_gets_a_gradient(data_root, tmp_path):
+    module = NTTLitModule.from_config(compose_train(data_root, tmp_path, "stage=e2e"))
+    got = _grads(module, fake_batch(B=2, M=5, A=4, seed=0))
+    assert all(got.values()), [n for n, g in got.items() if not g]
+
+
+def test_zero_weight_group_gives_no_gradient(data_root, tmp_path):
+    module = NTTLitModule.from_config(compose_train(data_root, tmp_path, "stage=e2e", "stage.weights.plan=0"))
+    got = _grads(module, fake_batch(B=2, M=5, A=4, seed=1))
+    completion = {n: g for n, g in got.items() if ".planner.completion." in n}  # used only by the plan
+    assert completion and not any(completion.values())
+    assert all(g for n, g in got.items() if ".planner.target_head." in n)  # the target loss still trains it
+
+
+def test_perception_stage_does_not_run_the_planner(data_root, tmp_path):
+    module = NTTLitModule.from_config(compose_train(data_root, tmp_path, "stage=perception"))
+    batch = fake_batch(B=2, M=5, A=4, seed=2)
+    assert "plan" not in module(batch)
+    got = _grads(module, batch)
+    assert not any(g for n, g in got.items() if n.startswith("model.planner."))
+    assert all(g for n, g in got.items() if n.startswith("model.encoder."))
+
+
+def test_nav_path_of_another_length_stops_the_step(data_root, tmp_path):
+    module = NTTLitModule.from_config(compose_train(data_root, tmp_path, "stage=e2e"))
+    batch = fake_batch(B=2, seed=3)
+    batch["nav_path"] = batch["nav_path"][:, :8]
+    with pytest.raises(ValueError, match="nav_points=10"):
+        module(batch)
+
+
+def test_multirun_cli_two_jobs_own_dirs_and_one_results_table(data_root, tmp_path):
+    cmd = [
+        str(Path(sys.executable).with_name("ntt-train")),
+        "-m",
+        "experiment=quickstart",
+        "model/planner=ntt,no_target",
+        "logger=many",
+        *tiny(data_root, tmp_path),
+    ]
+    env = {**os.environ, "WANDB_MODE": "offline", "WANDB_SILENT": "true"}
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env=env)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    sweep = tmp_path / "train" / "multirun" / "quickstart"
+    rows = list(csv.DictReader((sweep / "results.csv").open()))
+    assert [r["planner"] for r in rows] == ["NTTPlanner", "NoTargetPlanner"]
+    assert "val/l2_avg" in (sweep / "results.md").read_text()
+    jobs = sorted(p.parent.parent for p in sweep.rglob("checkpoints/last.ckpt"))
+    assert len(jobs) == 2
+    for job in jobs:
+        assert (job / ".hydra" / "config.yaml").is_file() and (job / "checkpoints" / "config.yaml").is_file()
+        assert (job / "wandb_id.txt").is_file() and (job / "csv" / "metrics.csv").is_file()
+        assert list((job / "tensorboard").glob("events.*"))
+    assert [j.name for j in jobs] == ["0", "1"]  # deterministic job folders
+    no_target = OmegaConf.load(jobs[1] / "checkpoints" / "config.yaml")
+    assert no_target.model.planner._target_.endswith("NoTargetPlanner")
+    assert no_target.stage.weights.target == 0.0  # no target module: L_target switched off, visibly
+
+
+# ---------------------------------------------------------------- objective and schedule (unit)
+
+
+class _Term(torch.nn.Module):
+    """A stand-in LossTerm returning fixed sub-terms and counting its calls."""
+
+    def __init__(self, weight: float, **parts: float):
+        super().__init__()
+        self.weight, self.parts, self.calls = weight, parts, 0
+
+    def forward(self, outputs, batch):
+        self.calls += 1
+        return {k: torch.tensor(self.weight * v) for k, v in self.parts.items()}
+
+
+def test_objective_weighted_sum_and_zero_weight_not_computed():
+    from ntt.lit.objective import Objective
+
+    a, b, c = _Term(1.0, a1=2.0, a2=1.0), _Term(0.5, b1=4.0), _Term(0.0, c1=100.0)
+    obj = Objective(
+        {"g1": {"a": a}, "g2": {"b": b, "c": c}, "g3": {"d": _Term(1.0, d1=7.0)}},
+        {"g1": 1.0, "g2": 0.25, "g3": 0.0},
+    )
+    total, logs = obj({}, {})
+    assert total.item() == pytest.approx(1.0 * 3.0 + 0.25 * 2.0)
+    assert logs["loss/a1"] == 2.0 and logs["loss/b1"] == 2.0 and logs["loss_group/g2"] == 2.0
+    assert c.calls == 0 and "loss/c1" not in logs and "loss/d1" not in logs  # weight 0: never called
+    with pytest.raises(ValueError, match="must be >= 0"):
+        Objective({"g": {"a": a}}, {"g": -0.1})
+    with pytest.raises(ValueError, match="must be >= 0"):
+        Objective({"g": {"a": _Term(-1.0, x=1.0)}}, {"g": 1.0})
+    with pytest.raises(ValueError, match="must match"):
+        Objective({"g": {"a": a}}, {"h": 1.0})
+
+
+def test_warmup_then_cosine_schedule_hand_worked():
+    from ntt.lit.optim import OptimConfig, lr_factor
+
+    cfg = OptimConfig(warmup_steps=10, warmup_ratio=0.5, min_lr_ratio=0.0)
+    assert lr_factor(0, 110, cfg) == pytest.approx(0.5)
+    assert lr_factor(5, 110, cfg) == pytest.approx(0.75)  # linear warm-up
+    assert lr_factor(10, 110, cfg) == pytest.approx(1.0)  # peak
+    assert lr_factor(60, 110, cfg) == pytest.approx(0.5)  # cosine half way
+    assert lr_factor(110, 110, cfg) == pytest.approx(0.0)  # end
+    with pytest.raises(ValueError, match="lr > 0"):
+        OptimConfig(lr=0.0)
