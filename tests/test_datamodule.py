@@ -134,3 +134,20 @@ def test_datamodule_refuses_an_empty_split(tmp_path):
     dm.setup("test")
     with pytest.raises(ValueError, match="'test' .* is empty"):
         dm.test_dataloader()
+
+
+def test_epoch_shuffle_sampler_order_depends_only_on_seed_and_epoch():
+    from ntt.data.datamodule import EpochShuffleSampler
+
+    running = EpochShuffleSampler(50, seed=3)
+    orders = []
+    for epoch in range(3):
+        running.set_epoch(epoch)
+        orders.append(list(running))
+    resumed = EpochShuffleSampler(50, seed=3)
+    resumed.set_epoch(2)  # a run resumed at epoch 2 sees the uninterrupted run's epoch-2 order
+    assert list(resumed) == orders[2]
+    assert orders[0] != orders[1] != orders[2]
+    assert sorted(orders[1]) == list(range(50))
+    other = EpochShuffleSampler(50, seed=4)
+    assert list(other) != orders[0]

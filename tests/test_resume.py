@@ -13,11 +13,10 @@ from test_train import compose_train
 from ntt.cli.train import train
 from ntt.lit.checkpoint import resolve_resume
 
-# One training batch per epoch holding the whole (16-sample) train split: the shuffle order of
-# an epoch then cannot matter (NTTDataModule's loader generator is seeded once per loader, so a
-# resumed run would otherwise see epoch 1 in the order of epoch 0; see the report).
+# Several shuffled batches per epoch, so the resumed epoch must see the uninterrupted run's order
+# (NTTDataModule's EpochShuffleSampler draws it from (seed, epoch)).
 DETERMINISTIC = ["experiment=quickstart", "trainer.max_epochs=2", "trainer.deterministic=true"]
-DETERMINISTIC += ["data.batch_size=16", "trainer.limit_train_batches=1"]
+DETERMINISTIC += ["data.batch_size=4", "trainer.limit_train_batches=3"]
 
 
 @pytest.fixture(scope="module")

@@ -8,13 +8,35 @@ from pathlib import Path
 import lightning.pytorch as pl
 import numpy as np
 import torch
-from torch.utils.data import DataLoader
+from torch.utils.data import DataLoader, Sampler
 
 from ntt.data.dataset import ShardDataset, collate_samples, raster_to_float
 from ntt.data.sources import SPLITS, dataset_dir, plain_config, split_plan
 from ntt.data.storage import DEFAULT_SHARD_SIZE, ensure_split
 
 STAGE_SPLITS = {"fit": ("train", "val"), "validate": ("val",), "test": ("test",), "predict": ("test",)}
+
+
+class EpochShuffleSampler(Sampler[int]):
+    """A shuffle whose order is a function of (seed, epoch) only.
+
+    Lightning calls :meth:`set_epoch` before every training epoch, so epoch ``e`` sees the same
+    order in an uninterrupted run and in one resumed from a checkpoint (a generator-driven
+    ``shuffle=True`` would replay epoch 0's order after a resume).
+    """
+
+    def __init__(self, num_samples: int, seed: int):
+        self.num_samples, self.seed, self.epoch = num_samples, seed, 0
+
+    def set_epoch(self, epoch: int) -> None:
+        self.epoch = epoch
+
+    def __iter__(self):
+        gen = torch.Generator().manual_seed(self.seed * 1_000_003 + self.epoch)
+        return iter(torch.randperm(self.num_samples, generator=gen).tolist())
+
+    def __len__(self) -> int:
+        return self.num_samples
 
 
 def seed_worker(worker_id: int) -> None:
@@ -92,10 +114,11 @@ class NTTDataModule(pl.LightningDataModule):
             raise ValueError(
                 f"split {split!r} at {where} is empty: the data config lists no scenarios for it"
             )
+        dataset = self.datasets[split]
         return DataLoader(
-            self.datasets[split],
+            dataset,
             batch_size=self.batch_size,
-            shuffle=shuffle,
+            sampler=EpochShuffleSampler(len(dataset), self.seed) if shuffle else None,
             num_workers=self.num_workers,
             collate_fn=_collate_uint8_raster,
             pin_memory=self.pin_memory,
