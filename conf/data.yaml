@@ -15,8 +15,8 @@ run_name: ${data.name}          # run directory name (deterministic)
 split: all                      # all | train | val | test
 rebuild: false                  # true: rebuild even a matching cache (e.g. after a CacheError)
 progress: true                  # rich progress bar while building
-stats:
+stats:                          # ntt-stats
   out: null                     # ntt-stats writes stats.json / stats.md here; null: the data folder
-viz:
+viz:                            # ntt-viz-sample
   num: 8                        # ntt-viz-sample: samples drawn per split, evenly spaced over the split
   out: null                     # PNG folder; null: <data folder>/viz

@@ -2,7 +2,7 @@
 # `ntt-data` and served by NTTDataModule (ntt-train instantiates this group). Data-set keys below
 # are read by ntt.data.sources (the one place where they become dataclasses); a section
 # (styles / traffic / sample) holds overrides of the dataclass defaults, any field may be set.
-_target_: ntt.data.datamodule.NTTDataModule
+_target_: ntt.data.datamodule.NTTDataModule  # the class ntt-train instantiates
 # --- loading (not part of the cache's identity) ---
 data_dir: null                  # the cache folder with train/ val/ test/; null: <cache_root>/<name>-<hash8>
 batch_size: 32                  # samples per batch
@@ -20,23 +20,23 @@ name: procedural                # names the cache folder <name>-<hash8>
 source: procedural              # procedural | scenarionet
 skip_bad: false                 # false: a scenario that fails (DataError) stops the build; true: skip it, listed in the manifest
 num_train: 240                  # scenarios per split (~34 key-frame samples each at 20 s); CPU quickstart size
-num_val: 32
-num_test: 48
+num_val: 32                     # validation scenarios
+num_test: 48                    # test scenarios (held-out town style)
 seed_base:                      # scenario i of a split uses seed seed_base[split] + i; the ranges must not overlap
-  train: 0
-  val: 1000000
-  test: 2000000
+  train: 0                     # training seeds 0, 1, ...
+  val: 1000000                 # validation seeds
+  test: 2000000                # test seeds
 styles:                         # TownStyle preset per split (ntt/data/procedural/style.py): default | heldout
-  train: default
-  val: default
+  train: default               # training towns
+  val: default                 # validation towns (same style, other seeds)
   test: heldout                 # test towns come from a style never seen in training
 traffic:                        # TrafficConfig overrides (ntt/data/procedural/style.py); e.g.
   duration_s: 20.0              # scenario length (s)
   num_vehicles: 40              # moving traffic vehicles
   num_pedestrians: 30           # pedestrians
 sample:                         # SampleConfig overrides (ntt/sample/config.py): nested nav / raster / map
-  nav:
+  nav:                          # NavConfig (ntt/sample/config.py)
     num_points: 10              # m: navigation points after the start point (paper: 10, 5 m apart)
     noise: true                 # meter-level route error (lateral bias, shift, jitter); false: exact road path
-  raster:
+  raster:                       # RasterConfig (ntt/sample/config.py)
     noise: true                 # sensor effects (occlusion, misses, false boxes, position noise, worn paint)

@@ -9,12 +9,12 @@ name: scenarionet               # names the cache folder <name>-<hash8>
 source: scenarionet             # read .pkl files instead of generating towns
 dir: ${oc.env:NTT_SHARED_DATA,../shared/data}/scenarionet_nuscenes_mini  # the .pkl folder; relative: to the repo root
 splits:                         # file names (in dir) per split
-  train: []
-  val: []
-  test: [scene-0061.pkl, scene-0103.pkl]
+  train: []                    # no real scenes for training by default
+  val: []                      # none for validation
+  test: [scene-0061.pkl, scene-0103.pkl]  # both shared nuScenes scenes
 reader: {}                      # ScenarioNetConfig overrides (ntt/data/scenarionet.py), e.g. default_lane_width_m
 num_train: null                 # (procedural only)
-num_val: null
-num_test: null
+num_val: null                   # unused: the file lists above define the splits
+num_test: null                  # unused: the file lists above define the splits
 styles: null                    # (procedural only)
 traffic: null                   # (procedural only)
