@@ -165,7 +165,7 @@ def generate_scenario(
         x.enabled[1:] = keep[:n_veh]
         x.ped_enabled = keep[n_veh + n_park :]
         resims += 1
-    agents = _keep(agents, keep & ~ego_collisions(ego, agents))
+    agents = _keep(agents, keep & ~hit)
     return Scenario(
         scenario_id=f"procedural-{style.name}-{seed}",
         source="procedural",

@@ -15,6 +15,7 @@ the side of the turn.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -30,13 +31,20 @@ CLEAR_MARGIN = 1.5  # a vehicle clears a conflict zone this far after its last c
 STRAIGHT, LEFT, RIGHT = 0, 1, -1
 
 
+@lru_cache(maxsize=8)
+def _bernstein(n: int) -> np.ndarray:
+    """(n, 4) cubic Bernstein basis at n parameters evenly spaced on [0, 1] (read-only)."""
+    u = np.linspace(0.0, 1.0, n)[:, None]
+    basis = np.concatenate([(1 - u) ** 3, 3 * (1 - u) ** 2 * u, 3 * (1 - u) * u**2, u**3], 1)
+    basis.flags.writeable = False
+    return basis
+
+
 def bezier(p0: np.ndarray, t0: np.ndarray, p3: np.ndarray, t3: np.ndarray, n: int) -> np.ndarray:
     """(C, n, 2) cubic Beziers from p0 (C, 2) leaving along unit t0 to p3 arriving along t3."""
     k = HANDLE * np.linalg.norm(p3 - p0, axis=-1, keepdims=True)
     ctrl = np.stack([p0, p0 + k * t0, p3 - k * t3, p3], 1)  # (C, 4, 2)
-    u = np.linspace(0.0, 1.0, n)[:, None]
-    basis = np.concatenate([(1 - u) ** 3, 3 * (1 - u) ** 2 * u, 3 * (1 - u) * u**2, u**3], 1)  # (n, 4)
-    return np.einsum("nk,ckd->cnd", basis, ctrl)
+    return np.einsum("nk,ckd->cnd", _bernstein(n), ctrl)
 
 
 @dataclass

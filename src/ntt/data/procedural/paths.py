@@ -53,12 +53,12 @@ class PathSet:
 
 def make_paths(polylines: list[np.ndarray], ds: float = GRID_SPACING) -> PathSet:
     """Resample polylines (each (n_i, 2), n_i >= 2) onto one uniform grid."""
-    lengths = np.array([arc_length(p)[-1] for p in polylines])
+    cums = [arc_length(p) for p in polylines]
+    lengths = np.array([cum[-1] for cum in cums])
     n = int(np.floor(lengths.max() / ds)) + 2
     grid = np.arange(n) * ds
     xy = np.empty((len(polylines), n, 2))
-    for i, p in enumerate(polylines):
-        cum = arc_length(p)
+    for i, (p, cum) in enumerate(zip(polylines, cums, strict=True)):
         xy[i, :, 0] = np.interp(grid, cum, p[:, 0])
         xy[i, :, 1] = np.interp(grid, cum, p[:, 1])
     d = np.diff(xy, axis=1)

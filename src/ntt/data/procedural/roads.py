@@ -13,16 +13,19 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ntt.data.procedural.network import RoadNetwork
-from ntt.geometry import arc_length, interpolate_at
+from ntt.geometry import arc_length
 
 PARKING_SPACING = 6.8  # distance between parking slots along a strip (m)
 PARKING_CLEARANCE = 8.0  # no parking this close to a crossing (m)
 
 
 def normals(poly: np.ndarray) -> np.ndarray:
-    """(N, 2) unit left normals of a polyline (central-difference tangents)."""
-    t = np.gradient(poly, axis=0)
-    t /= np.linalg.norm(t, axis=1, keepdims=True)
+    """(N, 2) unit left normals of a polyline (N >= 2; central-difference tangents, one-sided at
+    the ends, as ``np.gradient``)."""
+    t = np.empty_like(poly, dtype=np.float64)
+    t[1:-1] = (poly[2:] - poly[:-2]) / 2.0
+    t[0], t[-1] = poly[1] - poly[0], poly[-1] - poly[-2]
+    t /= np.sqrt(t[:, 0] * t[:, 0] + t[:, 1] * t[:, 1])[:, None]
     return np.stack([-t[:, 1], t[:, 0]], 1)
 
 
@@ -40,11 +43,15 @@ class RoadFrame:
         return self.ref + lateral * self.nrm
 
     def points(self, s: np.ndarray, lateral: float | np.ndarray) -> np.ndarray:
-        """Points (len(s), 2) at arc lengths ``s``, shifted ``lateral`` to the left."""
+        """Points (len(s), 2) at arc lengths ``s`` (clamped to the line), shifted ``lateral`` to
+        the left."""
         s = np.asarray(s, dtype=np.float64)
-        nn = np.stack([np.interp(s, self.cum, self.nrm[:, 0]), np.interp(s, self.cum, self.nrm[:, 1])], 1)
+        cum = self.cum
+        nn = np.stack([np.interp(s, cum, self.nrm[:, 0]), np.interp(s, cum, self.nrm[:, 1])], 1)
         nn /= np.linalg.norm(nn, axis=1, keepdims=True)
-        return interpolate_at(self.ref, s) + np.asarray(lateral)[..., None] * nn
+        on = np.clip(s, 0.0, cum[-1])
+        at = np.stack([np.interp(on, cum, self.ref[:, 0]), np.interp(on, cum, self.ref[:, 1])], 1)
+        return at + np.asarray(lateral)[..., None] * nn
 
 
 @dataclass
@@ -71,6 +78,7 @@ class Roads:
     passage_s0: list[float] = field(default_factory=list)
     passage_s1: list[float] = field(default_factory=list)
     parking: list[np.ndarray] = field(default_factory=list)  # (S_e, 3) slots x, y, yaw per road side
+    frames: list[RoadFrame] = field(default_factory=list)  # per road, along its reference line
 
 
 def _lanes_of_road(out: Roads, e: int, frame: RoadFrame, n: int, w: float) -> None:
@@ -134,6 +142,7 @@ def build_roads(net: RoadNetwork, crossing_width: float) -> Roads:
     half = net.half_width
     for e, ref in enumerate(net.reference):
         frame = RoadFrame(ref)
+        out.frames.append(frame)
         n, w = int(net.lanes_per_dir[e]), float(net.lane_width[e])
         _lanes_of_road(out, e, frame, n, w)
         out.dividers.append(ref)

@@ -1,4 +1,4 @@
-"""The traffic simulation at ``dt`` (10 Hz), vectorized over agents: vehicle 0 is the ego.
+"""The traffic simulation at ``dt`` (10 Hz): vehicle 0 is the ego.
 
 Each vehicle follows its path with the IDM (desired speed: the curvature speed envelope a little
 ahead). Its gap is the smallest of
@@ -15,21 +15,34 @@ ahead). Its gap is the smallest of
   vehicle cannot stop any more; pedestrians do not step onto a crossing that a vehicle is
   committed to, i.e. within its comfortable stopping distance or on it);
 - for the ego, the start of its next lane change while the target lane has no safe gap.
+
+Implementation: with ~30 vehicles numpy's per-call overhead dominates, so only the IDM update
+(the same arithmetic for every vehicle) is vectorized. Everything sparse is plain Python, kept
+by events: lane occupancy and the next connector (:mod:`.occupancy`) change only when a box
+passes a lane end; pedestrians interact only at their gates (:mod:`.crossings`); reservations
+are handled only for the few vehicles near their stop lines. A vehicle whose path has ended
+(or a disabled one) is invisible to the others; its state at invalid steps is arbitrary.
 """
 
 from __future__ import annotations
 
+from bisect import bisect_right
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 
+from ntt.data.procedural.crossings import Passages, Walkers
+from ntt.data.procedural.occupancy import EVENT_SLACK, INF, LaneOccupancy
 from ntt.data.procedural.paths import LaneEntries, PathSet
+from ntt.data.procedural.reservations import Reservations
 from ntt.data.procedural.style import TrafficConfig
 from ntt.data.procedural.town import Town
 
 LOOKAHEAD_ENTRIES = 4  # lanes ahead searched for a leader
 V0_PREVIEW = 1.0  # the desired speed is read this many seconds ahead (s)
 RELEASE_MARGIN = 1.0  # a reservation is released this far after the rear leaves the connector (m)
+ROOM_MIN_SPEED = 3.0  # a leader slower than this (m/s) must have left room behind the connector
 
 
 @dataclass
@@ -64,140 +77,120 @@ class SimResult:
     ped_valid: np.ndarray  # (T, P)
 
 
-def _crossing_passages(town: Town, ent: LaneEntries) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(V, 2K) crossing id (pad: num_crossings), path arc-length interval of each passage."""
-    lane = np.maximum(ent.lane, 0)
-    cid = np.where((ent.lane >= 0)[..., None], town.passage_crossing[lane], town.num_crossings)
-    a = ent.off[..., None] + town.passage_s0[lane]
-    b = ent.off[..., None] + town.passage_s1[lane]
-    outside = (b < ent.start[..., None]) | (a > ent.end[..., None])
-    cid = np.where(outside, town.num_crossings, cid)
-    v = len(lane)
-    return cid.reshape(v, -1), a.reshape(v, -1), b.reshape(v, -1)
-
-
 def simulate(town: Town, x: SimInput, cfg: TrafficConfig, steps: int, stop_back: float) -> SimResult:
     """Run ``steps`` steps (the first is the initial state); ``stop_back``: distance of junction
     stop lines before the connector start (m)."""
+    if (x.s0 < 0).any():
+        raise ValueError("initial arc lengths s0 must be >= 0")
     dt, b = cfg.dt, cfg.comfort_decel
-    n_v, k_all = x.entries.lane.shape
-    vi = np.arange(n_v)
-    hl = x.length / 2
-    ent = x.entries
+    n_v, ent, hl = len(x.s0), x.entries, x.length / 2
     is_conn = (ent.lane >= 0) & town.map.lane_is_connector[np.maximum(ent.lane, 0)]
-    conflict = town.conflict
-    cp_id, cp_s, cp_e = _crossing_passages(town, ent)
-    n_c = town.num_crossings
-    sqrt_ab = np.sqrt(x.accel * b)
-    s, v, alive = x.s0.astype(np.float64).copy(), x.v0.astype(np.float64).copy(), x.enabled.copy()
-    held = -np.ones(n_v, dtype=np.int64)
-    req_time = np.full(n_v, np.inf)
-    n_p = len(x.ped_speed)
-    ped_s = np.zeros(n_p)
-    ped_len = x.ped_paths.length if x.ped_paths is not None else np.zeros(0)
-    pc = np.where(x.ped_crossing >= 0, x.ped_crossing, n_c)
-    out = SimResult(
-        np.zeros((steps, n_v)),
-        np.zeros((steps, n_v)),
-        np.zeros((steps, n_v), bool),
-        np.zeros((steps, n_p)),
-        np.zeros((steps, n_p), bool),
+    lanes = LaneOccupancy(ent, is_conn, hl, LOOKAHEAD_ENTRIES, RELEASE_MARGIN, stop_back)
+    junctions = Reservations(town.conflict, town.clear, n_v)
+    passages = Passages(town, ent, hl, x.max_decel, b, dt)
+    ped_length = x.ped_paths.length if x.ped_paths is not None else np.zeros(0)
+    walkers = Walkers(
+        ped_length,
+        x.ped_speed,
+        x.ped_spawn,
+        x.ped_enabled,
+        x.ped_crossing,
+        x.ped_gate,
+        x.ped_gate_end,
+        steps,
+        dt,
     )
-    kk_base = np.arange(LOOKAHEAD_ENTRIES)
-    vc, v3 = vi[:, None], vi[:, None, None]
-    inv_ds, n_grid = 1.0 / x.paths.ds, x.v_env.shape[1]
+    hl_l, length_l, min_gap = hl.tolist(), x.length.tolist(), cfg.min_gap
+    ends, conn_entry = lanes.ends, lanes.conn_entry
+    lc_start, lc_lane, lc_off = x.lc_start.tolist(), x.lc_lane.tolist(), x.lc_off.tolist()
+    two_sqrt_ab, neg_max_decel = 2 * np.sqrt(x.accel * b), -x.max_decel
+    n_grid = x.v_env.shape[1]
+    env = np.maximum(x.v_env, 0.5).ravel()  # the desired speed, at least 0.5 m/s
+    env_row = np.arange(n_v) * n_grid
+    s, v, alive = x.s0.astype(np.float64).copy(), x.v0.astype(np.float64).copy(), x.enabled.copy()
+    end_s = np.where(alive, x.paths.length - hl - EVENT_SLACK, INF)  # a path may end from here on
+    for i in np.flatnonzero(alive).tolist():
+        lanes.advance(i, s[i] + hl[i], s[i] - hl[i])
+    rows_s, rows_v, rows_alive = [], [], []
     for t in range(steps):
-        ped_active = x.ped_enabled & (t >= x.ped_spawn)
-        out.s[t], out.v[t], out.alive[t], out.ped_s[t], out.ped_valid[t] = s, v, alive, ped_s, ped_active
+        rows_s.append(s)
+        rows_v.append(v)
+        rows_alive.append(alive)  # replaced, never changed in place
         if t == steps - 1:
             break
-        front, rear = s + hl, s - hl
-        # who occupies which lane
-        occ = alive[:, None] & (front[:, None] > ent.start) & (rear[:, None] < ent.end)
-        oi, ok = np.nonzero(occ)
-        o_lane, o_q = ent.lane[oi, ok], s[oi] - ent.off[oi, ok]
-        # nearest leader on the lanes ahead
-        cur = np.minimum((ent.end <= rear[:, None]).sum(1)[:, None] + kk_base, k_all - 1)
-        w_lane, w_off, w_start = ent.lane[vc, cur], ent.off[vc, cur], ent.start[vc, cur]
-        p = w_off[:, :, None] + o_q
-        s3 = s[:, None, None]
-        hl_o = hl[oi]
-        ahead = (w_lane[:, :, None] == o_lane) & (oi != v3) & (p > s3) & (p >= w_start[:, :, None] - hl_o)
-        gap = np.where(ahead, p - s3 - hl[:, None, None] - hl_o, np.inf).reshape(n_v, -1)
-        j = gap.argmin(1)
-        g_lead = gap[vi, j]
-        v_lead = v[oi][j % max(len(oi), 1)] if len(oi) else np.zeros(n_v)
-        # pedestrians and crossings
-        d_c = cp_s - front[:, None]
-        stopping = v * v / (2 * b) + 2 * v * dt + 0.5
-        committed = ((d_c < 0) & (cp_e > rear[:, None])) | (
-            (d_c >= 0) & (d_c < stopping[:, None]) & (v[:, None] > 0.3)
-        )
-        busy = np.bincount(cp_id[committed & alive[:, None]], minlength=n_c + 1) > 0
-        busy[n_c] = False
-        step = x.ped_speed * dt
-        waiting = (pc < n_c) & (ped_s <= x.ped_gate) & (ped_s + step > x.ped_gate) & busy[pc]
-        ped_s = np.where(ped_active & ~waiting, np.minimum(ped_s + step, ped_len), ped_s)
-        near = ped_active & (pc < n_c) & (ped_s >= x.ped_gate - 1.0) & (ped_s <= x.ped_gate_end)
-        occupied = np.bincount(pc[near], minlength=n_c + 1) > 0
-        occupied[n_c] = False
-        can_stop = d_c > (v * v / (2 * x.max_decel))[:, None]
-        stop_c = np.where(occupied[cp_id] & can_stop, cp_s - 1.0, np.inf).min(1)
-        # junction reservations
-        nxt = is_conn & (ent.end + RELEASE_MARGIN > rear[:, None])
-        has = nxt.any(1)
-        kn = nxt.argmax(1)
-        c_next = np.where(has, ent.lane[vi, kn], -1)
-        stop_j = ent.start[vi, kn] - stop_back
-        held = np.where(held == c_next, held, -1)
-        d_stop = stop_j - front
-        want = alive & has & (held < 0) & (d_stop < v * cfg.headway + v * v / (2 * b) + cfg.request_margin)
-        req_time = np.where(want, np.minimum(req_time, np.where(d_stop < -hl, -np.inf, t)), np.inf)
-        if want.any():
-            r = np.flatnonzero(want)
-            r = r[np.lexsort((d_stop[r], req_time[r]))]
-            cr = c_next[r]
-            blocked = np.tril(conflict[cr[:, None], cr], -1).any(1)
-            h = np.flatnonzero((held >= 0) & alive)
-            if len(h):
-                # a holder blocks until its rear has left the zone it shares with the request
-                q_rear = rear[h] - ent.off[h, kn[h]]
-                zone = town.clear[held[h][None, :], cr[:, None]]
-                blocked |= (conflict[cr[:, None], held[h]] & (q_rear < zone)).any(1)
-            # do not enter the junction without room behind the connector for the whole vehicle
-            room = front[r] + g_lead[r] - ent.end[r, kn[r]] > x.length[r] + cfg.min_gap
-            blocked |= ~room & (v_lead[r] < 3.0)
-            # nor while a pedestrian holds the way through it
-            blocked |= stop_c[r] < ent.end[r, kn[r]] + x.length[r]
-            held[r[~blocked]] = cr[~blocked]
-        stop = np.minimum(np.where(want & (held != c_next), stop_j, np.inf), stop_c)
-        # the ego's lane change waits for a gap
-        if len(x.lc_start) and alive[0]:
-            k = int(np.searchsorted(x.lc_start, s[0], side="right"))
-            if k < len(x.lc_start):
-                sel = (o_lane == x.lc_lane[k]) & (oi != 0)
-                pj, vj, hj = x.lc_off[k] + o_q[sel], v[oi[sel]], hl[oi[sel]]
-                clear = np.abs(pj - s[0]) - hl[0] - hj
-                need = np.where(
-                    pj < s[0],
-                    cfg.min_gap + vj * cfg.headway + np.maximum(vj**2 - v[0] ** 2, 0) / (2 * b),
-                    cfg.min_gap + 0.5 * v[0],
-                )
-                if (clear < need).any():
-                    stop[0] = min(stop[0], x.lc_start[k] + hl[0])
+        front = s + hl
+        s_l, v_l = s.tolist(), v.tolist()
+        for i in np.flatnonzero(s >= lanes.next_s).tolist():
+            if lanes.advance(i, s_l[i] + hl_l[i], s_l[i] - hl_l[i]):
+                junctions.release(i)
+        held = walkers.step(t, partial(passages.committed, alive=alive, s=s_l, v=v_l))
+        stop_c = passages.stops(held, alive, s_l, v_l) if held else {}
+        gaps, leads = lanes.leaders(s_l, v_l)
+        vh, vv = v * cfg.headway, v * v
+        d_stop = lanes.stop_j - front
+        want = np.flatnonzero(junctions.free & (d_stop < vh + vv / (2 * b) + cfg.request_margin)).tolist()
+        blocked = []
+        for i in want:  # no room behind the connector (unless the leader moves on), a held crossing
+            end = ends[i][conn_entry[i]]
+            room = s_l[i] + hl_l[i] + gaps[i] - end > length_l[i] + min_gap
+            blocked.append(
+                (not room and leads[i] < ROOM_MIN_SPEED) or (i in stop_c and stop_c[i] < end + length_l[i])
+            )
+        waiting = junctions.serve(t, want, d_stop[want].tolist(), blocked, lanes, s_l)
+        stop = np.full(n_v, INF)
+        stop[waiting] = lanes.stop_j[waiting]
+        for i, sc in stop_c.items():
+            stop[i] = min(stop[i], sc)
+        if lc_start and alive[0]:
+            k = bisect_right(lc_start, s_l[0])
+            if k < len(lc_start) and not _lane_change_gap(lanes, lc_lane[k], lc_off[k], s_l, v_l, cfg):
+                stop[0] = min(stop[0], lc_start[k] + hl_l[0])
         # IDM
-        k_env = np.minimum(((s + V0_PREVIEW * v) * inv_ds).astype(np.int64), n_grid - 1)
-        v0 = np.maximum(x.v_env[vi, np.maximum(k_env, 0)], 0.5)
-        free = np.where(v <= v0, x.accel * (1 - (v / v0) ** 4), -np.minimum(b, 2.0 * (v - v0)))
-        s_star = cfg.min_gap + np.maximum(0.0, v * cfg.headway + v * (v - v_lead) / (2 * sqrt_ab))
-        term_l = (s_star / np.maximum(g_lead, 0.1)) ** 2
-        s_stop = cfg.stop_gap + v * cfg.headway + v * v / (2 * sqrt_ab)
-        term_s = (s_stop / np.maximum(stop - front, 0.1)) ** 2
-        acc = np.clip(free - x.accel * np.maximum(term_l, term_s), -x.max_decel, x.accel)
+        gap, v_lead = np.array(gaps), np.array(leads)
+        k_env = np.minimum(((s + V0_PREVIEW * v) * (1.0 / x.paths.ds)).astype(np.int64), n_grid - 1)
+        v0 = env[env_row + k_env]
+        free = x.accel * (1 - (v / v0) ** 4)
+        over = v > v0
+        if over.any():
+            free = np.where(over, -np.minimum(b, 2.0 * (v - v0)), free)
+        s_star = cfg.min_gap + np.maximum(0.0, vh + v * (v - v_lead) / two_sqrt_ab)
+        s_stop = cfg.stop_gap + vh + vv / two_sqrt_ab
+        # max of the squared gap ratios, squared after the max (the same: squaring is monotone)
+        ratio = np.maximum(s_star / np.maximum(gap, 0.1), s_stop / np.maximum(stop - front, 0.1))
+        acc = np.minimum(np.maximum(free - x.accel * (ratio * ratio), neg_max_decel), x.accel)
         v_new = v + acc * dt
-        travel = np.where(
-            v_new < 0, v * v / (2 * np.maximum(-acc, 1e-9)), (v + np.maximum(v_new, 0)) / 2 * dt
-        )
-        s, v = s + travel, np.maximum(v_new, 0.0)
-        alive &= s + hl < x.paths.length
-    return out
+        v_pos = np.maximum(v_new, 0.0)
+        travel = (v + v_pos) / 2 * dt
+        stopped = v_new < 0
+        if stopped.any():  # comes to a halt within the step
+            travel = np.where(stopped, vv / (2 * np.maximum(-acc, 1e-9)), travel)
+        s, v = s + travel, v_pos
+        if (s >= end_s).any():  # near a path end: the exact test
+            ended = alive & ~(s + hl < x.paths.length)
+            for i in np.flatnonzero(ended).tolist():
+                lanes.leave(i)
+                junctions.release(i)
+            alive = alive & ~ended
+            end_s = np.where(alive, end_s, INF)
+    return SimResult(np.array(rows_s), np.array(rows_v), np.array(rows_alive), walkers.ped_s, walkers.valid)
+
+
+def _lane_change_gap(
+    lanes: LaneOccupancy, target: int, target_off: float, s: list[float], v: list[float], cfg: TrafficConfig
+) -> bool:
+    """Does the ego (vehicle 0) have a safe gap on lane ``target`` (entered at path arc length
+    offset ``target_off``): behind it, headway plus the difference of braking distances; ahead,
+    half a second of the ego's travel (both plus ``min_gap``)?"""
+    s0, v0, h0 = s[0], v[0], lanes.hl[0]
+    for o, _, off, ho in lanes.on_lane(target):
+        if o == 0:
+            continue
+        p, vo = target_off + (s[o] - off), v[o]
+        clear = abs(p - s0) - h0 - ho
+        if p < s0:
+            need = cfg.min_gap + vo * cfg.headway + max(vo * vo - v0**2, 0.0) / (2 * cfg.comfort_decel)
+        else:
+            need = cfg.min_gap + 0.5 * v0
+        if clear < need:
+            return False
+    return True

@@ -13,7 +13,6 @@ import numpy as np
 
 from ntt.data.procedural.expert import EgoPlan
 from ntt.data.procedural.paths import chain_lanes
-from ntt.data.procedural.roads import RoadFrame
 from ntt.data.procedural.style import TownStyle, TrafficConfig
 from ntt.data.procedural.town import Town
 
@@ -169,7 +168,7 @@ def spawn_pedestrians(
     out = Pedestrians([], [], [], [], [], [], [])
     steps = int(round(cfg.duration_s / cfg.dt)) + 1
     for e in roads:
-        frame = RoadFrame(net.reference[e])
+        frame = town.roads.frames[e]
         half, length = float(net.half_width[e]), frame.length
         lateral = rng.choice([-1.0, 1.0]) * (half + style.sidewalk_offset)
         s_a = rng.uniform(cw + 2.0, length - cw - 2.0)
