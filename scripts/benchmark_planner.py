@@ -1,12 +1,14 @@
 """Latency of the planner heads alone (no scene encoder), eval mode, inference_mode.
 
-    .venv/bin/python scripts/benchmark_planner.py                    # CPU, batch 1, project defaults
+    .venv/bin/python scripts/benchmark_planner.py --threads 1 --iters 300   # CPU, batch 1, defaults
+    .venv/bin/python scripts/benchmark_planner.py --candidates dense        # paper-like candidates
     .venv/bin/python scripts/benchmark_planner.py --device cuda --dim 256 --map-queries 100 \
         --agent-queries 300
 
 The fake scene has ``--centerlines`` confident decoded centerlines (straight lines spread across
-the BEV, 60 m long), so the candidate sampler does its full work. Prints per planner the median
-and mean latency (ms) and the number of target candidates N_t.
+the BEV, 60 m long), so the candidate sampler does its full work. ``--candidates`` picks a preset
+of conf/model/planner/candidates (default: the CandidateConfig defaults = ``cpu``). Prints per
+planner the median and mean latency (ms) and the number of target candidates N_t.
 """
 
 from __future__ import annotations
@@ -14,10 +16,21 @@ from __future__ import annotations
 import argparse
 import statistics
 import time
+from pathlib import Path
 
 import torch
+from omegaconf import OmegaConf
 
-from ntt.model.planner import NoTargetPlanner, NTTPlanner, TargetCmdPlanner, TargetEmbPlanner, VADPlanner
+from ntt.model.planner import (
+    NoTargetPlanner,
+    NTTPlanner,
+    TargetCmdPlanner,
+    TargetEmbPlanner,
+    TargetPlanner,
+    VADPlanner,
+)
+
+PRESETS = Path(__file__).resolve().parents[1] / "conf" / "model" / "planner" / "candidates"
 
 PLANNERS = {
     "ntt": NTTPlanner,
@@ -87,6 +100,7 @@ def main() -> None:
     parser.add_argument("--warmup", type=int, default=20)
     parser.add_argument("--threads", type=int, default=0, help="torch CPU threads (0: leave as is)")
     parser.add_argument("--planners", default=",".join(PLANNERS))
+    parser.add_argument("--candidates", default="cpu", help="preset in conf/model/planner/candidates")
     args = parser.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -94,11 +108,15 @@ def main() -> None:
     scene, batch = make_inputs(args, device)
     print(
         f"device={device} batch={args.batch} dim={args.dim} Q_m={args.map_queries} "
-        f"Q_a={args.agent_queries} centerlines={args.centerlines} threads={torch.get_num_threads()}"
+        f"Q_a={args.agent_queries} centerlines={args.centerlines} threads={torch.get_num_threads()} "
+        f"candidates={args.candidates}"
     )
+    candidates = OmegaConf.to_container(OmegaConf.load(PRESETS / f"{args.candidates}.yaml"))
     for name in args.planners.split(","):
         torch.manual_seed(0)
-        planner = PLANNERS[name](dim=args.dim, num_heads=args.heads).to(device).eval()
+        cls = PLANNERS[name]
+        extra = {"candidates": candidates} if issubclass(cls, TargetPlanner) else {}
+        planner = cls(dim=args.dim, num_heads=args.heads, **extra).to(device).eval()
         times = time_planner(planner, scene, batch, args.iters, args.warmup)
         with torch.inference_mode():
             out = planner(scene, batch)

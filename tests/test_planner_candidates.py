@@ -1,9 +1,16 @@
-"""Target candidates: on decoded centerlines, around them, in the forward region; padded + masked."""
+"""Target candidates: on decoded centerlines, around them, in the forward region; padded + masked.
+The hand-worked checks use the paper-like dense preset; a slow per-sample reference checks the
+vectorised sampler on both presets."""
 
 from __future__ import annotations
 
+import math
+from pathlib import Path
+
 import pytest
 import torch
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
 from planner_scene import class_logits
 
 from ntt.model.planner.candidates import (
@@ -13,6 +20,9 @@ from ntt.model.planner.candidates import (
     forward_grid,
     nearest_candidate,
 )
+
+PRESETS = Path(__file__).resolve().parents[1] / "conf" / "model" / "planner" / "candidates"
+DENSE = CandidateConfig.from_any(OmegaConf.load(PRESETS / "dense.yaml"))
 
 
 def _line(x0: float, x1: float, y: float) -> torch.Tensor:
@@ -33,17 +43,18 @@ def _has(cands: torch.Tensor, point: tuple[float, float], tol: float = 1e-5) -> 
 
 
 def test_densify_hand_worked():
-    dense, dirs = densify_polylines(torch.tensor([[0.0, 0.0], [2.0, 0.0], [2.0, 1.0]]), 2)
-    torch.testing.assert_close(
-        dense, torch.tensor([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [2.0, 0.5], [2.0, 1.0]])
-    )
-    torch.testing.assert_close(
-        dirs, torch.tensor([[1.0, 0.0], [1.0, 0.0], [0.0, 1.0], [0.0, 1.0], [0.0, 1.0]])
-    )
+    # segments of 2 m (cut in 2 at 1 m spacing) and 1 m (kept whole): K = 2, one slot invalid
+    dense, dirs, valid = densify_polylines(torch.tensor([[[0.0, 0.0], [2.0, 0.0], [2.0, 1.0]]]), 1.0, 16)
+    torch.testing.assert_close(dense[valid], torch.tensor([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [2.0, 1.0]]))
+    torch.testing.assert_close(dirs[valid], torch.tensor([[1.0, 0.0], [1.0, 0.0], [0.0, 1.0], [0.0, 1.0]]))
+    assert valid.tolist() == [[True, True, True, False, True]]
+    # the cap: a 10 m segment at 1 m spacing with max_subdivisions=4 -> 2.5 m steps
+    dense, _, valid = densify_polylines(torch.tensor([[[0.0, 0.0], [10.0, 0.0]]]), 1.0, 4)
+    torch.testing.assert_close(dense[valid][:, 0], torch.tensor([0.0, 2.5, 5.0, 7.5, 10.0]))
 
 
 def test_candidates_on_decoded_centerline_offsets_and_forward_region():
-    cfg = CandidateConfig()
+    cfg = DENSE
     cand, mask = TargetCandidateSampler(cfg)(*_map())
     c0 = cand[0][mask[0]]
     # every metre along the decoded centerline (interpolated from 2 m spacing), and +-1, +-2 m beside it
@@ -60,7 +71,7 @@ def test_candidates_on_decoded_centerline_offsets_and_forward_region():
 
 
 def test_padding_is_masked_and_counts_match():
-    cfg = CandidateConfig()
+    cfg = DENSE
     cand, mask = TargetCandidateSampler(cfg)(*_map())
     n_grid = len(forward_grid(cfg, torch.device("cpu"), torch.float32))
     assert int(mask[1].sum()) == n_grid  # no centerline: the forward region only
@@ -74,7 +85,7 @@ def test_spacing_along_centerline_at_most_one_metre():
     logits = class_logits([3])[None]
     x = torch.cumsum(torch.tensor([0.0] + [2.5] * 19), 0) - 10.0  # 2.5 m segments, x -10..37.5
     points = torch.stack([x, torch.full((20,), -3.0)], dim=-1)[None, None]
-    cfg = CandidateConfig(lateral_offsets=(), forward_y=(5.0, 8.0))
+    cfg = CandidateConfig(spacing=1.0, lateral_offsets=(), forward_y=(5.0, 8.0), dedup_resolution=0.5)
     cand, mask = TargetCandidateSampler(cfg)(logits, points)
     on_line = cand[0][mask[0] & ((cand[0, :, 1] + 3.0).abs() < 1e-5)]
     xs = on_line[:, 0].sort().values
@@ -85,7 +96,7 @@ def test_spacing_along_centerline_at_most_one_metre():
 def test_no_gradient_through_candidates():
     logits, points = _map()
     points = points.clone().requires_grad_(True)
-    cand, _ = TargetCandidateSampler()(logits.requires_grad_(True), points)
+    cand, _ = TargetCandidateSampler(DENSE)(logits.requires_grad_(True), points)
     assert not cand.requires_grad
 
 
@@ -102,3 +113,92 @@ def test_config_validation():
     with pytest.raises(ValueError, match="unknown"):
         CandidateConfig.from_any({"spacingg": 1.0})
     assert CandidateConfig.from_any({"lateral_offsets": [1, 2]}).lateral_offsets == (1.0, 2.0)
+
+
+def _reference(cfg: CandidateConfig, map_logits: torch.Tensor, map_points: torch.Tensor) -> list[set]:
+    """Slow reference: per sample, per centerline, per point, in Python; the first candidate in
+    priority order (on-line points, then each offset, then the grid) keeps its cell."""
+    out = []
+    prob = map_logits.softmax(-1)[..., cfg.centerline_class]
+    for b in range(map_points.shape[0]):
+        lines = [
+            map_points[b, q].tolist() for q in range(map_points.shape[1]) if prob[b, q] >= cfg.score_threshold
+        ]
+        ordered = []
+        for offset in (0.0, *cfg.lateral_offsets):
+            for line in lines:
+                for j, (p0, p1) in enumerate(zip(line[:-1], line[1:], strict=True)):
+                    length = math.dist(p0, p1)
+                    k = min(max(math.ceil(length / cfg.spacing - 1e-6), 1), cfg.max_subdivisions)
+                    ux, uy = ((p1[0] - p0[0]) / length, (p1[1] - p0[1]) / length) if length > 1e-9 else (0, 0)
+                    last = [1.0] if j == len(line) - 2 else []
+                    for t in [i / k for i in range(k)] + last:
+                        x, y = p0[0] + t * (p1[0] - p0[0]), p0[1] + t * (p1[1] - p0[1])
+                        ordered.append((x - offset * uy, y + offset * ux))
+        ordered += [tuple(p) for p in forward_grid(cfg, torch.device("cpu"), torch.float64).tolist()]
+        kept: dict[tuple[int, int], tuple[float, float]] = {}
+        for x, y in ordered:
+            if cfg.x_range[0] <= x <= cfg.x_range[1] and cfg.y_range[0] <= y <= cfg.y_range[1]:
+                cell = (
+                    math.floor((x - cfg.x_range[0]) / cfg.dedup_resolution),
+                    math.floor((y - cfg.y_range[0]) / cfg.dedup_resolution),
+                )
+                kept.setdefault(cell, (round(x, 3), round(y, 3)))
+        out.append(set(kept.values()))
+    return out
+
+
+def _random_map(B: int, Q: int, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """Random curvy polylines (float64, 20 points, ~2-3 m segments) with random class logits."""
+    g = torch.Generator().manual_seed(seed)
+    logits = torch.randn(B, Q, 5, generator=g, dtype=torch.float64) * 4
+    steps = torch.randn(B, Q, 19, 2, generator=g, dtype=torch.float64) + torch.tensor(
+        [2.0, 0.0], dtype=torch.float64
+    )
+    start = torch.randn(B, Q, 1, 2, generator=g, dtype=torch.float64) * 15 + torch.tensor(
+        [10.0, 0.0], dtype=torch.float64
+    )
+    points = torch.cat([start, start + steps.cumsum(2)], dim=2)
+    points[0, 0, 5] = points[0, 0, 4]  # a zero-length segment: its offsets coincide with the line
+    return logits, points
+
+
+@pytest.mark.parametrize("preset", ["cpu", "dense"])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_vectorised_sampler_matches_the_slow_reference(preset, seed):
+    cfg = CandidateConfig.from_any(OmegaConf.load(PRESETS / f"{preset}.yaml"))
+    cfg.score_threshold = 0.3
+    logits, points = _random_map(B=3, Q=7, seed=seed)
+    cand, mask = TargetCandidateSampler(cfg)(logits, points)
+    for b, expected in enumerate(_reference(cfg, logits, points)):
+        got = {(round(x, 3), round(y, 3)) for x, y in cand[b][mask[b]].tolist()}
+        assert got == expected
+        assert int(mask[b].sum()) == len(expected)  # no duplicates
+        assert mask[b, : len(expected)].all()  # valid first, padding after
+
+
+def test_each_sample_is_independent_of_the_batch():
+    logits, points = _random_map(B=4, Q=6, seed=3)
+    sampler = TargetCandidateSampler()
+    cand, mask = sampler(logits, points)
+    for b in range(4):
+        alone, alone_mask = sampler(logits[b : b + 1], points[b : b + 1])
+        torch.testing.assert_close(cand[b][mask[b]], alone[0][alone_mask[0]])
+
+
+def test_cpu_default_is_coarser_than_dense():
+    logits, points = _random_map(B=2, Q=8, seed=4)
+    n_cpu = int(TargetCandidateSampler()(logits, points)[1].sum())
+    n_dense = int(TargetCandidateSampler(DENSE)(logits, points)[1].sum())
+    assert 0 < n_cpu < n_dense / 2
+
+
+def test_presets_match_the_config_defaults_and_compose():
+    assert CandidateConfig.from_any(OmegaConf.load(PRESETS / "cpu.yaml")) == CandidateConfig()
+    assert DENSE.spacing == 1.0 and DENSE.lateral_offsets == (-2.0, -1.0, 1.0, 2.0)  # DenseTNT's
+    with initialize_config_dir(config_dir=str(PRESETS.parent), version_base="1.3"):
+        for planner in ("ntt", "target_emb", "target_cmd"):
+            default = compose(config_name=planner).candidates
+            dense = compose(config_name=planner, overrides=["candidates=dense"]).candidates
+            assert CandidateConfig.from_any(default) == CandidateConfig()
+            assert CandidateConfig.from_any(dense) == DENSE

@@ -6,6 +6,7 @@ from __future__ import annotations
 import pytest
 import torch
 
+from ntt.model.planner.base import perceptron, perceptron_of_concat, scene_kv
 from ntt.model.planner.completion import CompletionHead
 from ntt.model.planner.target_head import TargetHead
 
@@ -85,3 +86,34 @@ def test_completion_target_argument_checked():
         with_target(p, scene, scene_mask)
     with pytest.raises(ValueError, match="target_point"):
         without(p, scene, scene_mask, torch.zeros(2, 2))
+
+
+def test_perceptron_of_concat_equals_the_concatenation_values_and_gradients():
+    torch.manual_seed(4)
+    g = perceptron(2 * D + 3, D)
+    shared = torch.randn(2, 1, D, requires_grad=True)  # broadcast to every token
+    tokens_a = torch.randn(2, 7, D, requires_grad=True)
+    tokens_b = torch.randn(2, 7, 3, requires_grad=True)
+    parts = [shared, tokens_a, tokens_b]
+    fast = perceptron_of_concat(g, parts)
+    grads_fast = torch.autograd.grad(fast.square().sum(), [*parts, *g.parameters()])
+    slow = g(torch.cat([shared.expand(-1, 7, -1), tokens_a, tokens_b], dim=-1))
+    grads_slow = torch.autograd.grad(slow.square().sum(), [*parts, *g.parameters()])
+    torch.testing.assert_close(fast, slow)
+    for a, b in zip(grads_fast, grads_slow, strict=True):
+        torch.testing.assert_close(a, b)
+    with pytest.raises(ValueError, match="features"):
+        perceptron_of_concat(g, [tokens_a])
+
+
+def test_scene_kv_drops_an_all_valid_mask_only():
+    tokens = torch.randn(2, 5, D)
+    full = torch.ones(2, 5, dtype=torch.bool)
+    partial = full.clone()
+    partial[1, -1] = False
+    assert scene_kv({"scene_tokens": tokens, "scene_mask": full})[1] is None
+    assert scene_kv({"scene_tokens": tokens})[1] is None
+    assert scene_kv({"scene_tokens": tokens, "scene_mask": partial})[1] is partial
+    head = TargetHead(D, H).eval()
+    cand, mask, p, scene, _ = _inputs()
+    torch.testing.assert_close(head(cand, mask, p, scene, None), head(cand, mask, p, scene, full))

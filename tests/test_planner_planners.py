@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 import torch
 from fake_batch import fake_batch
+from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
-from omegaconf import OmegaConf
 from planner_scene import fake_scene
 
 from ntt.losses.planning_loss import PlanRegressionLoss
@@ -128,14 +128,16 @@ def test_intent_sources():
     torch.testing.assert_close(p_cmd, cmd.command_embedding.weight[batch["command"]])
 
 
-@pytest.mark.parametrize("kind", list(PLANNERS))
+@pytest.mark.parametrize("kind", [*PLANNERS, "ntt+dense"])
 def test_hydra_configs_instantiate(kind):
-    cfg = OmegaConf.load(CONF / f"{kind}.yaml")
+    name, _, preset = kind.partition("+")
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        cfg = compose(config_name=name, overrides=[f"candidates={preset}"] if preset else [])
     cfg.dim = D
     planner = instantiate(cfg)
-    assert type(planner) is PLANNERS[kind]
+    assert type(planner) is PLANNERS[name]
     scene, batch = _inputs()
     assert planner.eval()(scene, batch)["plan"].shape == (3, 6, 2)
-    raw = (CONF / f"{kind}.yaml").read_text().splitlines()
+    raw = (CONF / f"{name}.yaml").read_text().splitlines()
     keys = [line for line in raw if line and not line.startswith("#") and ":" in line]
     assert all("#" in line for line in keys), "every config key is commented"

@@ -1,4 +1,7 @@
 # NTT: navigation path -> target point -> trajectory (NTT_METHOD.md sections 3-5).
+defaults:                       # Hydra defaults list
+  - candidates: cpu             # target candidates: cpu (default, ~260) | dense (paper-like, ~1000) (conf/model/planner/candidates)
+  - _self_                      # this file after the preset
 _target_: ntt.model.planner.NTTPlanner  # the class
 dim: 64                         # token width D; must equal the encoder / decoders width
 num_heads: 4                    # attention heads of every cross-attention
@@ -8,15 +11,3 @@ teacher_forcing: true           # train completion on the GT-nearest candidate (
 use_ego_status: false           # LEAK switch: add an MLP embedding of ego_status (speed, accel, yaw rate) to P
 position_scale: 30.0            # meters dividing positions fed to the perceptrons g_1, g_4, g_e
 num_steps: 6                    # k plan waypoints (0.5 s apart)
-candidates:                     # where target candidates go (ntt.model.planner.candidates.CandidateConfig)
-  score_threshold: 0.5          # decoded centerlines with centerline probability >= this
-  centerline_class: 3           # map class index of centerlines
-  spacing: 1.0                  # max candidate spacing along a centerline (m, DenseTNT)
-  lateral_offsets: [-2.0, -1.0, 1.0, 2.0]  # sideways shifts around every centerline point (m, + = left)
-  max_subdivisions: 16          # cap on points per centerline segment (bounds memory on garbage maps)
-  forward_x: [2.0, 44.0]        # forward region grid, longitudinal extent (m; 3 s at ~15 m/s)
-  forward_y: [-8.0, 8.0]        # forward region grid, lateral extent (m)
-  forward_spacing: 2.0          # forward region grid spacing (m)
-  x_range: [-10.0, 50.0]        # candidates outside this x range are dropped (m)
-  y_range: [-20.0, 20.0]        # candidates outside this y range are dropped (m)
-  dedup_resolution: 0.5         # near-duplicate candidates in one cell of this size are merged (m)

@@ -22,26 +22,36 @@ def perceptron(in_dim: int, out_dim: int, norm: bool = True) -> nn.Sequential:
 
     ``norm=False`` is used where the input is a raw 2-D position: LayerNorm over a linear map of
     a point largely cancels its distance from the origin, which is the information wanted there.
+    The ReLU works in place (its input is always a fresh tensor no backward needs).
     """
     layers: list[nn.Module] = [nn.Linear(in_dim, out_dim)]
     if norm:
         layers.append(nn.LayerNorm(out_dim))
-    layers.append(nn.ReLU())
+    layers.append(nn.ReLU(inplace=True))
     return nn.Sequential(*layers)
 
 
 def perceptron_of_concat(g: nn.Sequential, parts: list[Tensor]) -> Tensor:
     """``g(concat(parts, -1))`` for a :func:`perceptron` ``g``, without building the concatenation:
     its Linear is split by input blocks, so a part (B, 1, d_i) shared by every token is
-    projected once and broadcast. parts: (B, N | 1, d_i) -> (B, N, out_dim)."""
+    projected once and broadcast. parts: (B, N | 1, d_i) -> (B, N, out_dim).
+
+    The projections are summed in place into the largest one (fresh products, so autograd is
+    unaffected); the bias joins the first part.
+    """
     linear = g[0]
-    out, start = linear.bias, 0
-    for part in parts:
-        width = part.shape[-1]
-        out = out + nn.functional.linear(part, linear.weight[:, start : start + width])
-        start += width
-    if start != linear.in_features:
-        raise ValueError(f"parts have {start} features in all, the perceptron takes {linear.in_features}")
+    widths = [part.shape[-1] for part in parts]
+    if sum(widths) != linear.in_features:
+        raise ValueError(
+            f"parts have {sum(widths)} features in all, the perceptron takes {linear.in_features}"
+        )
+    weights = linear.weight.split(widths, dim=1)
+    terms = [nn.functional.linear(parts[0], weights[0], linear.bias)]
+    terms += [nn.functional.linear(part, w) for part, w in zip(parts[1:], weights[1:], strict=True)]
+    out = max(terms, key=Tensor.numel)
+    for term in terms:
+        if term is not out:
+            out.add_(term)
     return g[1:](out)
 
 
@@ -83,8 +93,10 @@ class PlannerBase(nn.Module):
 
 
 def scene_kv(scene: dict[str, Tensor]) -> tuple[Tensor, Tensor | None]:
-    """E_s (B, Q_m + Q_a, D) and its validity mask (B, Q_m + Q_a) bool (True = valid) or None."""
-    return scene["scene_tokens"], scene.get("scene_mask")
+    """E_s (B, Q_m + Q_a, D) and its validity mask (B, Q_m + Q_a) bool (True = valid), or None
+    when every token is valid (the same attention, without the masking work)."""
+    mask = scene.get("scene_mask")
+    return scene["scene_tokens"], None if mask is None or bool(mask.all()) else mask
 
 
 def expand_query(query: Tensor, batch_size: int) -> Tensor:
