@@ -107,3 +107,17 @@ def test_short_pieces_and_caps():
     assert (cls == CENTERLINE).sum() == 1
     pts, cls = elements_at(scn, 0, MapElementConfig(max_elements=3))
     assert cls.tolist() == [DIVIDER, BOUNDARY, BOUNDARY]
+
+
+def test_all_frames_at_once_equal_frame_by_frame():
+    from ntt.sample.map_elements import map_elements_frames
+
+    cfg = MapElementConfig()
+    for scn in (straight_road_scenario(), turn_scenario()):
+        index = build_map_index(scn.map, cfg)
+        steps = np.arange(0, 200, 7)
+        yaws = [float(y) for y in scn.ego.yaw[steps]]
+        batch = map_elements_frames(index, scn.ego.xy[steps], yaws, BOX, cfg)
+        for (pts, cls), t, yaw in zip(batch, steps, yaws, strict=True):
+            want_pts, want_cls = map_elements(index, scn.ego.xy[t], yaw, BOX, cfg)
+            assert pts.tobytes() == want_pts.tobytes() and cls.tobytes() == want_cls.tobytes()

@@ -152,3 +152,108 @@ def test_worn_markings():
     kept = build_samples(scn, SampleConfig(raster=RasterConfig(worn_prob=0.0)))[0]["raster"]
     assert not gone[1].any() and kept[1].any()
     np.testing.assert_array_equal(gone[2], kept[2])  # boundaries are curbs, never worn
+
+
+def test_polygon_fill_equals_matplotlib_contains_points():
+    from matplotlib.path import Path
+
+    from ntt.sample.static_raster import StaticRaster, _fill
+
+    rng = np.random.default_rng(3)
+    sr = StaticRaster(np.zeros((80, 100), np.uint8), -10.0, -5.0, 0.25)
+    polygons = []
+    for k in range(12):
+        n = rng.integers(3, 12)
+        ang = (
+            np.sort(rng.uniform(0, 2 * np.pi, n)) if k % 2 else rng.uniform(0, 2 * np.pi, n)
+        )  # some self-crossing
+        p = rng.uniform(-2, 12, 2) + rng.uniform(1, 8, (n, 1)) * np.column_stack([np.cos(ang), np.sin(ang)])
+        if k % 3 == 0:
+            p = np.round(p * 8) / 8  # vertices on cell-centre rows and columns: the tie cases
+        polygons.append(p)
+    polygons.append(np.array([[0.0, 0.0], [5.0, 5.0]]))  # < 3 points: contains nothing
+    _fill(sr, polygons, 2)
+    r, c = np.mgrid[0:80, 0:100]
+    centres = np.stack([sr.x0 + (c + 0.5) * sr.res, sr.y0 + (r + 0.5) * sr.res], -1).reshape(-1, 2)
+    want = np.zeros(len(centres), bool)
+    for p in polygons[:-1]:
+        want |= Path(p).contains_points(centres)
+    np.testing.assert_array_equal(sr.bits.reshape(-1) == 4, want)
+    assert 500 < want.sum() < want.size  # the polygons overlap the grid and its edges
+
+
+def random_boxes(rng, n):
+    xy = np.column_stack([rng.uniform(-35, 35, n), rng.uniform(-18, 18, n)])
+    size = np.column_stack([rng.uniform(0.5, 8, n), rng.uniform(0.5, 3, n)])
+    return np.column_stack([xy, size, rng.uniform(-np.pi, np.pi, n)])
+
+
+def test_shadow_broad_phase_drops_no_hidden_cell():
+    from ntt.sample.raster import shadow_candidates
+
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        boxes, frame = random_boxes(rng, 60), np.sort(rng.integers(0, 4, 60))
+        views = rng.uniform(-3, 3, (4, 2))
+        b, i, j = box_cells(boxes, GRID)
+        cells, cell_frame, owner = GRID.centres[i * 60 + j], frame[b], b
+        every = occluded(cells, cell_frame, owner, boxes, frame, views)
+        box, occ = shadow_candidates(boxes, frame, boxes, frame, views)
+        first, stop = np.searchsorted(b, box, "left"), np.searchsorted(b, box, "right")
+        pairs = np.concatenate(
+            [np.arange(x, y) for x, y in zip(first, stop, strict=True)] or [np.zeros(0, int)]
+        )
+        pruned = occluded(
+            cells, cell_frame, owner, boxes, frame, views, (pairs, np.repeat(occ, stop - first))
+        )
+        np.testing.assert_array_equal(pruned, every)
+        assert every.sum() > 20 and len(box) < 0.5 * (np.bincount(frame) ** 2).sum()  # it prunes
+
+
+def test_batched_layers_equal_frame_by_frame():
+    from ntt.sample.raster import agent_layers_frames
+    from ntt.sample.static_raster import build_static_raster, static_layers, static_layers_frames
+
+    rng = np.random.default_rng(8)
+    boxes = [[random_boxes(rng, int(rng.integers(0, 12))) for _ in range(4)] for _ in range(3)]
+    views = rng.uniform(-2, 2, (3, 4, 2))
+    cfg = RasterConfig(false_rate=1.0, miss_prob=0.2)
+    single = [
+        agent_layers(b, v, GRID, cfg, np.random.default_rng(k))
+        for k, (b, v) in enumerate(zip(boxes, views, strict=True))
+    ]
+    flat = np.concatenate([x for b in boxes for x in b])
+    frame = np.repeat(np.arange(12), [len(x) for b in boxes for x in b])
+    rngs = [np.random.default_rng(k) for k in range(3)]
+    batch = agent_layers_frames(flat, frame, views.reshape(-1, 2), GRID, cfg, rngs)
+    np.testing.assert_array_equal(batch, np.concatenate(single))
+    scn = turn_scenario()
+    sr = build_static_raster(scn.map, scn.ego.xy, 34.0, cfg, np.random.default_rng(0))
+    steps = [20, 90, 140]
+    yaws = [float(scn.ego.yaw[t]) for t in steps]
+    frames = static_layers_frames(sr, GRID, scn.ego.xy[steps], yaws)
+    for f, t in enumerate(steps):
+        np.testing.assert_array_equal(frames[f], static_layers(sr, GRID, scn.ego.xy[t], yaws[f]))
+    assert frames[:, 0].any() and frames[:, 1].any()
+
+
+def test_worn_markings_draw_line_after_line():
+    from ntt.geometry import arc_length, resample_max_spacing
+    from ntt.sample.static_raster import DIVIDERS, StaticRaster, _stamp, build_static_raster
+
+    scn = turn_scenario()
+    cfg = RasterConfig(worn_prob=0.5, worn_stretch=2.0)
+    sr = build_static_raster(scn.map, scn.ego.xy, 34.0, cfg, np.random.default_rng(4))
+    ref = StaticRaster(np.zeros_like(sr.bits), sr.x0, sr.y0, sr.res)
+    rng = np.random.default_rng(4)
+    for line in scn.map.dividers:  # one rng draw per 2 m stretch of each line, in order
+        pts = resample_max_spacing(line, sr.res / 2)
+        stretch = (arc_length(pts) // cfg.worn_stretch).astype(int)
+        _stamp(ref, pts[rng.random(stretch[-1] + 1)[stretch] >= cfg.worn_prob], cfg.line_width, DIVIDERS)
+    got, want = (sr.bits >> DIVIDERS) & 1, ref.bits >> DIVIDERS
+    np.testing.assert_array_equal(got, want)
+    assert (
+        0.2
+        < got.sum() / ((build_static_raster(scn.map, scn.ego.xy, 34.0, CLEAN, None).bits >> 1) & 1).sum()
+        < 0.8
+    )

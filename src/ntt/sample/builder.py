@@ -7,6 +7,12 @@ inside the scenario. Every coordinate is in the ego frame at t0 (:mod:`ntt.frame
 Randomness is reproducible: the navigation noise and worn markings come from
 ``(seed, scenario_index)`` (once per drive), the per-frame sensor effects from
 ``(seed, scenario_index, t0 step)``.
+
+Speed: the per-scenario work (dense map, static raster, navigation route) is done once; the
+key frames of a scenario are then computed together, each stage one numpy pass over all of
+them (map elements, raster layers, agents), with the same floating-point operations as frame
+by frame (``tests/test_sample_*.py`` check the batched stages against the one-frame ones).
+Time it with ``scripts/profile_sample_builder.py``.
 """
 
 from __future__ import annotations
@@ -17,12 +23,14 @@ import numpy as np
 
 from ntt.data.errors import DataError
 from ntt.data.scenario import EgoTrack, Scenario
-from ntt.frames import FUTURE_FRAMES, HISTORY_FRAMES, KEYFRAME_DT, to_ego, wrap_angle, yaw_to_ego
+from ntt.frames import FUTURE_FRAMES, HISTORY_FRAMES, KEYFRAME_DT, wrap_angle
 from ntt.sample.config import SampleConfig
 from ntt.sample.labels import command_from_future, turning_from_future
-from ntt.sample.map_elements import Box, MapIndex, build_map_index, inside_box, map_elements
+from ntt.sample.map_elements import Box, MapIndex, build_map_index, inside_box, map_elements_frames
 from ntt.sample.navigation import NavigationRoute, build_navigation_route, nav_path
-from ntt.sample.raster import RasterGrid, StaticRaster, agent_layers, build_static_raster, static_layers
+from ntt.sample.polylines import to_ego_rows
+from ntt.sample.raster import RasterGrid, agent_layers_frames
+from ntt.sample.static_raster import StaticRaster, build_static_raster, static_layers_frames
 
 _NAV, _WORN, _SENSOR = range(3)  # rng streams
 
@@ -45,7 +53,12 @@ def ego_status(ego: EgoTrack, s: int, dt: float) -> np.ndarray:
 
 @dataclass
 class ScenarioContext:
-    """Per-scenario state, built once by :meth:`build` and shared by every key frame."""
+    """Per-scenario state, built once by :meth:`build` and shared by every key frame.
+
+    real (A, T) bool: agent valid at the step and not the ego itself (farther than
+    ``ego_duplicate_radius`` from the ego centre); reach (A,): an agent farther than this from
+    the ego centre cannot touch the BEV range (half its diagonal plus the agent's bounding
+    radius, plus 1 m of slack)."""
 
     stride: int
     box: Box
@@ -53,6 +66,8 @@ class ScenarioContext:
     nav: NavigationRoute
     static: StaticRaster
     grid: RasterGrid
+    real: np.ndarray
+    reach: np.ndarray
 
     @classmethod
     def build(cls, scn: Scenario, cfg: SampleConfig, scenario_index: int, seed: int) -> ScenarioContext:
@@ -65,15 +80,21 @@ class ScenarioContext:
             nav = build_navigation_route(scn.route, scn.map, cfg.nav, _rng(seed, scenario_index, _NAV))
         except ValueError as err:
             raise DataError(f"route: {err}", file, scene) from err
-        reach = float(np.hypot(*np.abs(np.asarray(box)).max(1))) + cfg.raster.global_res
+        half_diagonal = float(np.hypot(*np.abs(np.asarray(box)).max(1)))
         rng = _rng(seed, scenario_index, _WORN)
+        tr = scn.agents
+        real = tr.valid & (np.linalg.norm(tr.xy - scn.ego.xy[None], axis=2) >= cfg.ego_duplicate_radius)
         return cls(
             stride=stride,
             box=box,
             map_index=build_map_index(scn.map, cfg.map),
             nav=nav,
-            static=build_static_raster(scn.map, scn.ego.xy, reach, cfg.raster, rng),
+            static=build_static_raster(
+                scn.map, scn.ego.xy, half_diagonal + cfg.raster.global_res, cfg.raster, rng
+            ),
             grid=RasterGrid(box, cfg.raster.res),
+            real=real,
+            reach=half_diagonal + np.hypot(tr.length, tr.width) / 2 + 1.0,
         )
 
     def key_steps(self, num_steps: int) -> range:
@@ -82,80 +103,110 @@ class ScenarioContext:
         return range((HISTORY_FRAMES - 1) * k, num_steps - FUTURE_FRAMES * k, k)
 
 
-def _poses(scn: Scenario, steps: np.ndarray, origin: np.ndarray, yaw: float) -> np.ndarray:
-    """Ego poses (len(steps), 3) x, y, yaw in the ego frame of (origin, yaw)."""
-    xy = to_ego(scn.ego.xy[steps], origin, yaw)
-    return np.concatenate([xy, yaw_to_ego(scn.ego.yaw[steps], yaw)[:, None]], axis=1).astype(np.float32)
+def _at_steps(a: np.ndarray, agents: np.ndarray, steps: np.ndarray) -> np.ndarray:
+    """``a[agents, steps]`` of a per-agent, per-step track array a (A, T, ...), as flat takes."""
+    flat = a.reshape(a.shape[0] * a.shape[1], *a.shape[2:])
+    return flat.take(np.asarray(agents) * a.shape[1] + steps, axis=0)
 
 
-def _agent_boxes(scn: Scenario, t: int, radius: float, origin: np.ndarray, yaw: float) -> tuple:
-    """Agents valid at step t that are not the ego: indices (n,), boxes (n, 5) in the ego frame."""
-    tr = scn.agents
-    real = tr.valid[:, t] & (np.linalg.norm(tr.xy[:, t] - scn.ego.xy[t], axis=1) >= radius)
-    idx = np.flatnonzero(real)
-    xy = to_ego(tr.xy[idx, t], origin, yaw)
-    boxes = np.column_stack([xy, tr.length[idx], tr.width[idx], yaw_to_ego(tr.yaw[idx, t], yaw)])
-    return idx, boxes.reshape(-1, 5)
+def _yaw_rows(yaw: np.ndarray, ego_yaw: np.ndarray) -> np.ndarray:
+    """:func:`ntt.frames.yaw_to_ego` of yaws (n,), each against its own ego yaw (n,) (a python
+    float there: computed in the track's precision)."""
+    yaw = np.asarray(yaw)
+    return wrap_angle(yaw - ego_yaw.astype(np.result_type(yaw.dtype, 0.0)))
 
 
-def _sample(
-    scn: Scenario,
-    ctx: ScenarioContext,
-    cfg: SampleConfig,
-    s: int,
-    nav_at: int | None,
-    rng: np.random.Generator,
-    scenario_index: int,
-) -> tuple[dict[str, np.ndarray], int]:
-    """The sample at t0 = step ``s``; ``nav_at``: the last matched navigation point (None on the
-    first frame); ``rng``: this frame's sensor effects. Returns the sample and the new match."""
-    k, tr = ctx.stride, scn.agents
-    origin, yaw = scn.ego.xy[s].astype(np.float64), float(scn.ego.yaw[s])
-    hist = s + k * np.arange(1 - HISTORY_FRAMES, 1)
-    fut = s + k * np.arange(1, FUTURE_FRAMES + 1)
+def _samples(
+    scn: Scenario, ctx: ScenarioContext, cfg: SampleConfig, steps: np.ndarray, scenario_index: int, seed: int
+) -> list[dict[str, np.ndarray]]:
+    """The samples at t0 = ``steps`` (S,), every key frame computed in one numpy pass where
+    the frames do not depend on each other (the navigation match does: frame after frame)."""
+    k, tr, S, H = ctx.stride, scn.agents, len(steps), HISTORY_FRAMES
+    origins = scn.ego.xy[steps].astype(np.float64)
+    yaws = [float(y) for y in scn.ego.yaw[steps]]
+    cs, sn, ego_yaw = np.array([np.cos(y) for y in yaws]), np.array([np.sin(y) for y in yaws]), np.array(yaws)
+    hist = steps[:, None] + k * np.arange(1 - H, 1)  # (S, 4)
+    fut = steps[:, None] + k * np.arange(1, FUTURE_FRAMES + 1)  # (S, 6)
+    frames = np.concatenate([hist, fut], axis=1)
+    of = np.repeat(np.arange(S), frames.shape[1])
+    ego_xy = to_ego_rows(scn.ego.xy[frames.ravel()], origins[of], cs[of], sn[of])
+    poses = np.concatenate([ego_xy, _yaw_rows(scn.ego.yaw[frames.ravel()], ego_yaw[of])[:, None]], axis=1)
+    poses, views = poses.astype(np.float32).reshape(S, -1, 3), ego_xy.reshape(S, -1, 2)[:, :H].reshape(-1, 2)
 
-    idx, boxes = _agent_boxes(scn, s, cfg.ego_duplicate_radius, origin, yaw)
-    keep = inside_box(boxes[:, :2], ctx.box)  # agents whose centre is in the BEV range at t0
-    idx, boxes = idx[keep], boxes[keep]
-    fmask = tr.valid[idx][:, fut]
-    fxy = to_ego(tr.xy[idx][:, fut], origin, yaw)
-    future = np.concatenate([fxy, yaw_to_ego(tr.yaw[idx][:, fut], yaw)[..., None]], axis=-1)
-    future[~fmask] = 0.0
-
-    ego_future = _poses(scn, fut, origin, yaw)
-    window = None if nav_at is None else int(np.ceil(cfg.nav.search_ahead / ctx.nav.spacing))
-    path, nav_at = nav_path(ctx.nav, origin, yaw, cfg.nav.num_points, nav_at or 0, window)
-
-    hist_boxes = [_agent_boxes(scn, int(h), cfg.ego_duplicate_radius, origin, yaw)[1] for h in hist]
-    views = to_ego(scn.ego.xy[hist], origin, yaw)
-    raster = np.concatenate(
+    # real agent boxes (n, 5) of the history frames (S * 4, sample after sample) that may touch
+    # the range, in the t0 ego frame (the raster ignores the others, the t0 agents are inside it)
+    frame, agent = np.nonzero(ctx.real[:, hist.ravel()].T)
+    at, of = hist.ravel()[frame], frame // H
+    xy = _at_steps(tr.xy, agent, at)
+    near = np.flatnonzero(np.hypot(xy[:, 0] - origins[of, 0], xy[:, 1] - origins[of, 1]) <= ctx.reach[agent])
+    frame, agent, at, of, xy = frame[near], agent[near], at[near], of[near], xy[near]
+    boxes = np.column_stack(
         [
-            static_layers(ctx.static, ctx.grid, origin, yaw),
-            agent_layers(hist_boxes, views, ctx.grid, cfg.raster, rng),
+            to_ego_rows(xy, origins[of], cs[of], sn[of]),
+            tr.length[agent],
+            tr.width[agent],
+            _yaw_rows(_at_steps(tr.yaw, agent, at), ego_yaw[of]),
         ]
     )
-    points, classes = map_elements(ctx.map_index, origin, yaw, ctx.box, cfg.map)
-    sample = {
-        "map_points": points,
-        "map_class": classes,
-        "agent_box": boxes.astype(np.float32),
-        "agent_vel": to_ego(tr.vel[idx, s], np.zeros(2), yaw).reshape(-1, 2).astype(np.float32),
-        "agent_class": tr.cls[idx].astype(np.int64),
-        "agent_future": future.reshape(-1, FUTURE_FRAMES, 3).astype(np.float32),
-        "agent_future_mask": fmask.reshape(-1, FUTURE_FRAMES).astype(bool),
-        "ego_history": _poses(scn, hist, origin, yaw),
-        "ego_future": ego_future,
-        "ego_future_mask": fut < scn.num_steps,
-        "ego_status": ego_status(scn.ego, s, scn.dt),  # EGO STATUS: leaks the answer (open loop)
-        "command": np.array(command_from_future(ego_future), dtype=np.int64),  # LEAK: GT future
-        "turning": np.array(turning_from_future(ego_future), dtype=bool),  # LEAK: GT future
-        "nav_path": path,
-        "nav_error": ctx.nav.error.astype(np.float32),
-        "raster": raster,
-        "ego_size": np.array([scn.ego.length, scn.ego.width], dtype=np.float32),
-        "meta": np.array([scenario_index, s], dtype=np.int64),
-    }
-    return sample, nav_at
+    rngs = [_rng(seed, scenario_index, _SENSOR, int(s)) for s in steps]
+    agents = agent_layers_frames(boxes, frame, views, ctx.grid, cfg.raster, rngs).reshape(
+        S, H, *ctx.grid.shape
+    )
+    static = static_layers_frames(ctx.static, ctx.grid, origins, yaws)
+    maps = map_elements_frames(ctx.map_index, origins, yaws, ctx.box, cfg.map)
+
+    now = np.flatnonzero(frame % H == H - 1)
+    now = now[inside_box(boxes[now, :2], ctx.box)]  # agents whose centre is in the BEV range at t0
+    idx, of = agent[now], of[now]
+    fsteps = fut[of].ravel()
+    fof = np.repeat(of, FUTURE_FRAMES)
+    fagent = np.repeat(idx, FUTURE_FRAMES)
+    fmask = _at_steps(tr.valid, fagent, fsteps).reshape(-1, FUTURE_FRAMES).astype(bool)
+    fxy = to_ego_rows(_at_steps(tr.xy, fagent, fsteps), origins[fof], cs[fof], sn[fof])
+    future = np.concatenate(
+        [fxy, _yaw_rows(_at_steps(tr.yaw, fagent, fsteps), ego_yaw[fof])[:, None]], axis=1
+    )
+    future = future.reshape(-1, FUTURE_FRAMES, 3)
+    future[~fmask] = 0.0
+    vel = to_ego_rows(_at_steps(tr.vel, idx, steps[of]), np.zeros(2), cs[of], sn[of]).astype(np.float32)
+    t0_boxes, future, agent_cls = (
+        boxes[now].astype(np.float32),
+        future.astype(np.float32),
+        tr.cls[idx].astype(np.int64),
+    )
+    split = np.searchsorted(of, np.arange(S + 1))
+
+    samples, nav_at = [], None
+    window = int(np.ceil(cfg.nav.search_ahead / ctx.nav.spacing))
+    for n, s in enumerate(steps.tolist()):
+        origin, a, b = origins[n], split[n], split[n + 1]
+        path, nav_at = nav_path(
+            ctx.nav, origin, yaws[n], cfg.nav.num_points, nav_at or 0, None if nav_at is None else window
+        )
+        ego_future = poses[n, H:]
+        samples.append(
+            {
+                "map_points": maps[n][0],
+                "map_class": maps[n][1],
+                "agent_box": t0_boxes[a:b],
+                "agent_vel": vel[a:b],
+                "agent_class": agent_cls[a:b],
+                "agent_future": future[a:b],
+                "agent_future_mask": fmask[a:b],
+                "ego_history": poses[n, :H],
+                "ego_future": ego_future,
+                "ego_future_mask": fut[n] < scn.num_steps,
+                "ego_status": ego_status(scn.ego, s, scn.dt),  # EGO STATUS: leaks the answer (open loop)
+                "command": np.array(command_from_future(ego_future), dtype=np.int64),  # LEAK: GT future
+                "turning": np.array(turning_from_future(ego_future), dtype=bool),  # LEAK: GT future
+                "nav_path": path,
+                "nav_error": ctx.nav.error.astype(np.float32),
+                "raster": np.concatenate([static[n], agents[n]]),
+                "ego_size": np.array([scn.ego.length, scn.ego.width], dtype=np.float32),
+                "meta": np.array([scenario_index, s], dtype=np.int64),
+            }
+        )
+    return samples
 
 
 def build_samples(
@@ -168,9 +219,5 @@ def build_samples(
     if seed < 0 or scenario_index < 0:
         raise ValueError(f"seed and scenario_index must be >= 0, got {seed}, {scenario_index}")
     ctx = ScenarioContext.build(scn, cfg, scenario_index, seed)
-    samples, nav_at = [], None
-    for s in ctx.key_steps(scn.num_steps):
-        rng = _rng(seed, scenario_index, _SENSOR, s)
-        sample, nav_at = _sample(scn, ctx, cfg, s, nav_at, rng, scenario_index)
-        samples.append(sample)
-    return samples
+    steps = np.asarray(ctx.key_steps(scn.num_steps), dtype=np.int64)
+    return _samples(scn, ctx, cfg, steps, scenario_index, seed) if len(steps) else []

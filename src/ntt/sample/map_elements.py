@@ -1,10 +1,11 @@
 """Vectorized map elements of one key frame: dividers, boundaries, crossings, LaneGAP centerlines.
 
 Per scenario, :func:`build_map_index` resamples every map polyline densely (``dense_spacing``,
-global frame) once. Per frame, :func:`map_elements` transforms the elements near the ego into
-the ego frame, clips them to the BEV range and resamples each piece to ``num_points``.
+global frame) once, all of them in one ragged set (:mod:`ntt.sample.polylines`). Per frame,
+:func:`map_elements` transforms the elements near the ego into the ego frame, clips them to the
+BEV range and resamples each piece to ``num_points``, all pieces of the frame at once.
 
-Clipping (:func:`clip_polyline`)
+Clipping (:func:`ntt.sample.polylines.clip_runs`)
     A polyline is cut into its contiguous runs of points inside the range (bounds inclusive);
     each run is extended to the exact point where its segment crosses the range edge. A segment
     whose both ends lie outside is dropped: with ~1 m dense points it can only cut a corner of
@@ -12,7 +13,8 @@ Clipping (:func:`clip_polyline`)
 Crossings (polygons)
     The outline as a **closed ring** (first point repeated as the last) when it lies wholly
     inside; otherwise the in-range parts of the outline as open polylines (a ring cut by the
-    range edge once stays one piece).
+    range edge once stays one piece: a ring whose seam lies inside is clipped as if it started
+    at its last outside point, which gives the run through the seam first).
 Centerlines (LaneGAP)
     A centerline element is a complete path through the lane graph: it starts at an in-range
     lane (any dense point inside) with no in-range predecessor, follows successors through
@@ -31,90 +33,106 @@ from dataclasses import dataclass
 import numpy as np
 
 from ntt.data.scenario import MapData
-from ntt.frames import to_ego
-from ntt.geometry import arc_length, resample_count, resample_max_spacing
 from ntt.sample.config import MapElementConfig
+from ntt.sample.polylines import (
+    Box,
+    arc_lengths,
+    clip_polyline,
+    clip_runs,
+    gather_ranges,
+    inside_box,
+    resample_max_spacing_rows,
+    resample_rows,
+    to_ego_rows,
+)
+
+__all__ = [
+    "Box",
+    "clip_polyline",
+    "inside_box",
+    "MapIndex",
+    "build_map_index",
+    "lanegap_paths",
+    "map_elements",
+    "map_elements_frames",
+]
 
 DIVIDER, BOUNDARY, CROSSING, CENTERLINE = range(4)
-Box = tuple[tuple[float, float], tuple[float, float]]  # ((x_min, x_max), (y_min, y_max)), ego frame
+_JOINT = 1e-6  # consecutive lanes of a path whose joint points are this close share the point (m)
 
 
 @dataclass
 class MapIndex:
-    """Per-scenario dense map (global frame).
+    """Per-scenario dense map (global frame) as one ragged set of P polylines.
 
-    elements       dividers, boundaries, then crossing rings (closed), each (N_e, 2)
-    element_class  (E,) DIVIDER / BOUNDARY / CROSSING
-    lanes          (L,) dense lane centerlines; successors / predecessors: the lane graph
-    bbox           (E + L, 4) x_min, y_min, x_max, y_max of the elements, then of the lanes
+    points, offsets  (N, 2), (P + 1,): dividers, boundaries, crossing rings (closed), then the
+                     L lane centerlines; lane l is polyline ``num_elements + l``
+    row_class        (P,) DIVIDER / BOUNDARY / CROSSING, CENTERLINE for the lanes
+    successors / predecessors: the lane graph
+    bbox             (P, 4) x_min, y_min, x_max, y_max of every polyline
     """
 
-    elements: list[np.ndarray]
-    element_class: np.ndarray
-    lanes: list[np.ndarray]
+    points: np.ndarray
+    offsets: np.ndarray
+    row_class: np.ndarray
+    num_elements: int
     successors: list[list[int]]
     predecessors: list[list[int]]
     bbox: np.ndarray
+
+    @property
+    def num_lanes(self) -> int:
+        return len(self.row_class) - self.num_elements
 
 
 def build_map_index(m: MapData, cfg: MapElementConfig) -> MapIndex:
     """Densify every map polyline once per scenario (crossing polygons are closed first)."""
     rings = [np.concatenate([c, c[:1]]) for c in m.crossings]
-    raw = [*m.dividers, *m.boundaries, *rings]
+    raw = [np.asarray(p, np.float64).reshape(-1, 2) for p in [*m.dividers, *m.boundaries, *rings, *m.lanes]]
     cls = [DIVIDER] * len(m.dividers) + [BOUNDARY] * len(m.boundaries) + [CROSSING] * len(rings)
-    elements = [resample_max_spacing(np.asarray(p, float), cfg.dense_spacing) for p in raw]
-    lanes = [resample_max_spacing(np.asarray(p, float), cfg.dense_spacing) for p in m.lanes]
-    bbox = np.array([[*p.min(0), *p.max(0)] for p in elements + lanes]).reshape(-1, 4)
+    offsets = np.zeros(len(raw) + 1, dtype=np.int64)
+    np.cumsum([len(p) for p in raw], out=offsets[1:])
+    flat = np.concatenate(raw) if raw else np.zeros((0, 2))
+    points, offsets = resample_max_spacing_rows(flat, offsets, cfg.dense_spacing)
+    starts = offsets[:-1]
+    bbox = np.concatenate([np.minimum.reduceat(points, starts), np.maximum.reduceat(points, starts)], 1)
     return MapIndex(
-        elements=elements,
-        element_class=np.asarray(cls, dtype=np.int64),
-        lanes=lanes,
+        points=points,
+        offsets=offsets,
+        row_class=np.asarray(cls + [CENTERLINE] * len(m.lanes), dtype=np.int64),
+        num_elements=len(cls),
         successors=[list(s) for s in m.lane_successors],
         predecessors=m.lane_predecessors(),
-        bbox=bbox,
+        bbox=bbox.reshape(-1, 4),
     )
 
 
-def inside_box(p: np.ndarray, box: Box) -> np.ndarray:
-    """(N,) bool: points (N, 2) inside the box, bounds inclusive."""
-    (x0, x1), (y0, y1) = box
-    return (p[:, 0] >= x0) & (p[:, 0] <= x1) & (p[:, 1] >= y0) & (p[:, 1] <= y1)
-
-
-def _edge_point(p_out: np.ndarray, q_in: np.ndarray, box: Box) -> np.ndarray:
-    """Where the segment from ``p_out`` (outside) to ``q_in`` (inside) enters the box."""
-    t = 0.0
-    for ax, (lo, hi) in enumerate(box):
-        if p_out[ax] < lo:
-            t = max(t, (lo - p_out[ax]) / (q_in[ax] - p_out[ax]))
-        elif p_out[ax] > hi:
-            t = max(t, (hi - p_out[ax]) / (q_in[ax] - p_out[ax]))
-    return p_out + t * (q_in - p_out)
-
-
-def clip_polyline(poly: np.ndarray, box: Box) -> list[tuple[np.ndarray, int, int]]:
-    """In-range runs of ``poly`` (N, 2): (piece (K, 2), first index, end index) per run, the
-    piece extended to the box edge where the run does not start / end at the polyline's ends."""
-    inside = inside_box(poly, box)
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], inside.astype(np.int8), [0]])))
-    out = []
-    for a, b in zip(edges[::2], edges[1::2], strict=True):
-        parts = [poly[a:b]]
-        if a > 0:
-            parts.insert(0, _edge_point(poly[a - 1], poly[a], box)[None])
-        if b < len(poly):
-            parts.append(_edge_point(poly[b], poly[b - 1], box)[None])
-        out.append((np.concatenate(parts), int(a), int(b)))
-    return out
+def _start_rings_outside(
+    points: np.ndarray, inside: np.ndarray, starts: np.ndarray, stops: np.ndarray
+) -> np.ndarray:
+    """Point order (N,) that makes each closed ring [starts[k], stops[k]) whose seam lies inside
+    but not every point start (and end) at its last outside point instead; other points stay."""
+    outside = np.flatnonzero(~inside)
+    k = np.searchsorted(outside, stops) - 1
+    last_out = outside[np.maximum(k, 0)] if len(outside) else np.zeros(len(stops), np.int64)
+    cut = (k >= 0) & (last_out >= starts) & inside[np.minimum(starts, len(points) - 1)]
+    order = np.arange(len(points))
+    if cut.any():
+        s0, s1 = starts[cut], stops[cut]
+        pos, _ = gather_ranges(s0, s1)
+        size = s1 - s0
+        first, n, o = np.repeat(s0, size), np.repeat(size, size), np.repeat(last_out[cut] - s0, size)
+        q = pos - first  # ring k becomes its points o, o + 1, .., n - 2, 0, .., o - 1, then o again
+        order[pos] = first + np.where(q < n - 1, (o + q) % (n - 1), o)
+    return order
 
 
 def _ring_pieces(ring: np.ndarray, box: Box) -> list[np.ndarray]:
-    """Clip a closed ring; a run through the ring's seam (first == last point) is rejoined."""
-    runs = clip_polyline(ring, box)
-    if len(runs) > 1 and runs[0][1] == 0 and runs[-1][2] == len(ring):
-        joined = np.concatenate([runs[-1][0], runs[0][0][1:]])
-        runs = [(joined, 0, 0), *runs[1:-1]]
-    return [r[0] for r in runs]
+    """Clip one closed ring (N, 2) (first == last point) to the box: its pieces."""
+    inside = inside_box(ring, box)
+    order = _start_rings_outside(ring, inside, np.array([0]), np.array([len(ring)]))
+    pts, offs, *_ = clip_runs(ring[order], np.array([0, len(ring)]), box, inside[order])
+    return [pts[offs[r] : offs[r + 1]] for r in range(len(offs) - 1)]
 
 
 def lanegap_paths(
@@ -140,12 +158,22 @@ def lanegap_paths(
     return paths
 
 
-def _chain(pieces: list[np.ndarray]) -> np.ndarray:
-    """Concatenate lane polylines of a path, dropping a joint point that repeats."""
-    out = [pieces[0]]
-    for p in pieces[1:]:
-        out.append(p[1:] if np.linalg.norm(p[0] - out[-1][-1]) < 1e-6 else p)
-    return np.concatenate(out)
+def _chained_paths(
+    rows: np.ndarray, sizes: list[int], points: np.ndarray, offsets: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each LaneGAP path as one polyline: its lanes' points (``rows`` of the ragged set (points,
+    offsets), ``sizes[k]`` lanes for path k) concatenated, a joint point that repeats dropped.
+    Returns point indices (K,) and their offsets (len(sizes) + 1,)."""
+    starts, stops = offsets[rows], offsets[rows + 1]
+    first = np.zeros(len(sizes) + 1, dtype=np.int64)
+    np.cumsum(sizes, out=first[1:])
+    inner = np.ones(len(rows), bool)
+    inner[first[:-1]] = False
+    inner = np.flatnonzero(inner)  # lanes after the first of their path
+    d = points.take(starts[inner], axis=0) - points.take(stops[inner - 1] - 1, axis=0)
+    starts[inner[np.hypot(d[:, 0], d[:, 1]) < _JOINT]] += 1
+    idx, range_offsets = gather_ranges(starts, stops)
+    return idx, range_offsets[first]
 
 
 def map_elements(
@@ -153,38 +181,75 @@ def map_elements(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Map elements of the frame at pose (origin (2,), yaw): points (M, num_points, 2) float32 in
     the ego frame and class (M,) int64 (DIVIDER, BOUNDARY, CROSSING, CENTERLINE)."""
+    return map_elements_frames(index, np.asarray(origin)[None], [yaw], box, cfg)[0]
+
+
+def map_elements_frames(
+    index: MapIndex, origins: np.ndarray, yaws: list[float], box: Box, cfg: MapElementConfig
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """:func:`map_elements` of F frames at once (poses origins (F, 2), yaws (F,)), one numpy
+    pass over all of them."""
+    origins = np.asarray(origins, dtype=np.float64).reshape(-1, 2)
     radius = float(np.hypot(*np.abs(np.asarray(box)).max(1)))
-    lo, hi = origin - radius, origin + radius
-    near = np.flatnonzero(np.all(index.bbox[:, :2] <= hi, 1) & np.all(index.bbox[:, 2:] >= lo, 1))
-    n_el = len(index.elements)
-    points: list[np.ndarray] = []
-    classes: list[int] = []
+    lo, hi, bb = origins - radius, origins + radius, index.bbox
+    near = (
+        (bb[:, 0] <= hi[:, :1]) & (bb[:, 1] <= hi[:, 1:]) & (bb[:, 2] >= lo[:, :1]) & (bb[:, 3] >= lo[:, 1:])
+    )
+    frame, near = np.nonzero(near)  # near polylines of every frame, frame after frame
+    idx, offs = gather_ranges(index.offsets[near], index.offsets[near + 1])
+    at = np.repeat(frame, np.diff(offs))
+    cs, sn = np.array([np.cos(y) for y in yaws]), np.array([np.sin(y) for y in yaws])
+    pts = to_ego_rows(index.points.take(idx, axis=0), origins.take(at, axis=0), cs.take(at), sn.take(at))
+    inside = inside_box(pts, box)
+    element = np.flatnonzero(near < index.num_elements)
+    ring = element[index.row_class[near[element]] == CROSSING]
+    order = _start_rings_outside(pts, inside, offs[ring], offs[ring + 1])
+    el_idx, el_offs = gather_ranges(offs[element], offs[element + 1])
 
-    def add(piece: np.ndarray, cls: int) -> bool:
-        if arc_length(piece)[-1] < cfg.min_length:
-            return False
-        points.append(resample_count(piece, cfg.num_points))
-        classes.append(cls)
-        return True
+    lane = np.flatnonzero(near >= index.num_elements)
+    lane_id = near[lane] - index.num_elements
+    count = np.concatenate([[0], np.cumsum(inside)])
+    in_range = np.zeros((len(origins), index.num_lanes), dtype=bool)
+    in_range[frame[lane], lane_id] = count[offs[lane + 1]] > count[offs[lane]]
+    lane_row = np.zeros((len(origins), index.num_lanes), dtype=np.int64)
+    lane_row[frame[lane], lane_id] = lane
+    rows, sizes, path_frame = [], [], []
+    for f in range(len(origins)):
+        row_of = lane_row[f].tolist()
+        for path in lanegap_paths(in_range[f], index.successors, index.predecessors, cfg.max_centerlines):
+            rows += [row_of[i] for i in path]
+            sizes.append(len(path))
+            path_frame.append(f)
+    chain, chain_offs = _chained_paths(np.asarray(rows, dtype=np.int64), sizes, pts, offs)
 
-    for e in near[near < n_el]:
-        poly = to_ego(index.elements[e], origin, yaw)
-        cls = int(index.element_class[e])
-        for piece in _ring_pieces(poly, box) if cls == CROSSING else [r[0] for r in clip_polyline(poly, box)]:
-            add(piece, cls)
-
-    lanes_ego = {int(i) - n_el: to_ego(index.lanes[int(i) - n_el], origin, yaw) for i in near[near >= n_el]}
-    in_range = np.zeros(len(index.lanes), dtype=bool)
-    for i, p in lanes_ego.items():
-        in_range[i] = inside_box(p, box).any()
-    seen: set[bytes] = set()
-    for path in lanegap_paths(in_range, index.successors, index.predecessors, cfg.max_centerlines):
-        for piece, _, _ in clip_polyline(_chain([lanes_ego[i] for i in path]), box):
-            if len(seen) < cfg.max_centerlines and add(piece, CENTERLINE):
-                key = np.round(points[-1], 3).tobytes()
-                if key in seen:  # the same run reached through another path
-                    del points[-1], classes[-1]
+    take = np.concatenate([order[el_idx], chain])
+    row_offsets = np.concatenate([el_offs, el_offs[-1] + chain_offs[1:]])
+    row_class = np.concatenate([index.row_class[near[element]], np.full(len(sizes), CENTERLINE)])
+    row_frame = np.concatenate([frame[element], np.asarray(path_frame, dtype=np.int64)])
+    pieces, piece_offs, run_row, _, _ = clip_runs(pts.take(take, axis=0), row_offsets, box, inside[take])
+    cum = arc_lengths(pieces, piece_offs)
+    keep = np.flatnonzero(cum[piece_offs[1:] - 1] >= cfg.min_length)
+    counts = np.zeros(len(run_row), dtype=np.int64)
+    counts[keep] = cfg.num_points
+    resampled = resample_rows(pieces, piece_offs, counts, cum).reshape(-1, cfg.num_points, 2)
+    piece_class, piece_frame = (
+        row_class[run_row[keep]],
+        row_frame[run_row[keep]],
+    )  # elements, then centerlines
+    n_el = int(np.searchsorted(piece_class == CENTERLINE, True))
+    el_at = np.searchsorted(piece_frame[:n_el], np.arange(len(origins) + 1))
+    cl_at = n_el + np.searchsorted(piece_frame[n_el:], np.arange(len(origins) + 1))
+    keys = np.round(resampled[n_el:], 3)
+    out = []
+    for f in range(len(origins)):
+        chosen = list(range(el_at[f], el_at[f + 1]))
+        seen: set[bytes] = set()
+        for k in range(cl_at[f], cl_at[f + 1]):
+            if len(seen) >= cfg.max_centerlines:
+                break
+            if (key := keys[k - n_el].tobytes()) not in seen:  # one run reached through two paths
+                chosen.append(k)
                 seen.add(key)
-
-    out = np.zeros((0, cfg.num_points, 2)) if not points else np.stack(points)
-    return out[: cfg.max_elements].astype(np.float32), np.asarray(classes[: cfg.max_elements], dtype=np.int64)
+        chosen = np.asarray(chosen[: cfg.max_elements], dtype=np.int64)
+        out.append((resampled.take(chosen, axis=0).astype(np.float32), piece_class.take(chosen)))
+    return out

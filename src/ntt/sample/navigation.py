@@ -36,6 +36,7 @@ from ntt.data.scenario import MapData, Route
 from ntt.frames import to_ego
 from ntt.geometry import arc_length, interpolate_at, resample_max_spacing, resample_spacing, simplify
 from ntt.sample.config import NavConfig
+from ntt.sample.polylines import resample_max_spacing_rows
 
 _DENSE = 1.0  # working resolution of the route (m)
 _HEADING_RUN = 20.0  # the drive's initial direction is taken over its first this many m
@@ -58,24 +59,38 @@ def left_normals(poly: np.ndarray) -> np.ndarray:
     return np.stack([-d[:, 1], d[:, 0]], axis=1)
 
 
+def _dense_lanes(m: MapData, ids: np.ndarray) -> dict[int, np.ndarray]:
+    """Lanes ``ids`` (duplicates allowed) resampled at ``_DENSE / 2`` m, by lane index."""
+    ids = np.unique(ids).astype(np.int64)
+    if not len(ids):
+        return {}
+    polys = [np.asarray(m.lanes[i], float) for i in ids]
+    offsets = np.concatenate([[0], np.cumsum([len(p) for p in polys])]).astype(np.int64)
+    pts, offsets = resample_max_spacing_rows(np.concatenate(polys), offsets, _DENSE / 2)
+    return {i: pts[a:b] for i, a, b in zip(ids.tolist(), offsets[:-1], offsets[1:], strict=True)}
+
+
 def road_centre_offset(dense: np.ndarray, route: Route, m: MapData, half_width: float) -> np.ndarray:
     """Lateral offset (N,) along the left normal that moves each dense route point (N, 2) to its
     road centre; zero where the route lists no lanes."""
     if not route.lanes:
         return np.zeros(len(dense))
-    route_pts = [resample_max_spacing(np.asarray(m.lanes[i], float), _DENSE / 2) for i in route.lanes]
+    lanes = _dense_lanes(m, np.asarray(route.lanes))
+    route_pts = [lanes[i] for i in route.lanes]
     owner = np.concatenate([np.full(len(p), i) for i, p in zip(route.lanes, route_pts, strict=True)])
     lane = owner[cKDTree(np.concatenate(route_pts)).query(dense)[1]]
     normal = left_normals(dense)
     offset = np.full(len(dense), np.nan)
-    for road in np.unique(m.lane_road[lane[~m.lane_is_connector[lane]]]):
+    roads = np.unique(m.lane_road[lane[~m.lane_is_connector[lane]]])
+    lanes |= _dense_lanes(m, np.flatnonzero(np.isin(m.lane_road, roads[roads >= 0]) & ~m.lane_is_connector))
+    for road in roads:
         if road < 0:  # the source does not know this lane's road
             continue
         on_road = (m.lane_road[lane] == road) & ~m.lane_is_connector[lane]
         members = np.flatnonzero((m.lane_road == road) & ~m.lane_is_connector)
         total, count = np.zeros((on_road.sum(), 2)), np.zeros(on_road.sum())
         for j in members:
-            pts = resample_max_spacing(np.asarray(m.lanes[j], float), _DENSE / 2)
+            pts = lanes[j]
             dist, k = cKDTree(pts).query(dense[on_road])
             along = np.abs(((pts[k] - dense[on_road]) * normal[on_road][:, ::-1] * [1, -1]).sum(1))
             near = (dist <= half_width) & (along <= _DENSE)  # abreast of the point, not a lane's end

@@ -5,16 +5,11 @@ four history key frames (t0 - 1.5 s .. t0; boxes drawn in the t0 ego frame). Lay
 :mod:`ntt.frames` (row 0 = front edge, column 0 = left edge); a cell is set when its centre
 lies inside a polygon / box. Only the map and the history up to t0 enter: no future information.
 
-Speed. The static layers are rasterized once per scenario (:func:`build_static_raster`) into a
-global grid of ``global_res`` cells (4 bits per cell, one per static channel) aligned to
-multiples of ``global_res``, so a cell's content never depends on the grid's extent; each frame
-samples it at the rotated raster cell centres (nearest neighbour). Lines are drawn by stamping a
-disc of about ``line_width`` around points every ``global_res / 2`` m. Boxes are tested only
-within each box's bounding window.
+The static channels 0..3 come from :mod:`ntt.sample.static_raster`; this module draws the agent
+channels. Boxes are tested only within each box's bounding window; the frames of many samples
+are drawn in one numpy pass (:func:`agent_layers_frames`).
 
-Sensor effects (``noise`` master switch, then each knob):
-- worn markings: divider stretches of ``worn_stretch`` m are left out with ``worn_prob``; drawn
-  once per scenario (paint does not change between frames);
+Sensor effects (``noise`` master switch, then each knob; worn markings: see static_raster):
 - per frame, from an rng seeded by (seed, scenario, t0): missed detections (``miss_prob`` per
   agent and frame), position jitter of the box centre (``position_std``), false boxes
   (Poisson ``false_rate``, uniform over the range, sides in [``false_size_min``,
@@ -25,23 +20,16 @@ Sensor effects (``noise`` master switch, then each knob):
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
-from matplotlib.path import Path
 
-from ntt.data.scenario import MapData
-from ntt.frames import from_ego, wrap_angle
-from ntt.geometry import arc_length, resample_max_spacing
+from ntt.frames import wrap_angle
 from ntt.sample.config import RasterConfig
-from ntt.sample.map_elements import Box
-
-STATIC_CHANNELS = 4  # drivable, dividers, boundaries, crossings
-DRIVABLE, DIVIDERS, BOUNDARIES, CROSSINGS = range(STATIC_CHANNELS)
+from ntt.sample.polylines import Box, gather_ranges
 
 
 class RasterGrid:
-    """Cell geometry of the ego-frame raster: shape (H, W) and cell centres (H * W, 2)."""
+    """Cell geometry of the ego-frame raster: shape (H, W) and cell centres (H * W, 2) (also
+    one axis at a time, ``centres_x`` / ``centres_y`` (H * W,))."""
 
     def __init__(self, box: Box, res: float):
         (x0, x1), (y0, y1) = box
@@ -51,81 +39,12 @@ class RasterGrid:
         self.box, self.res, self.shape = box, res, (round(h), round(w))
         i, j = np.meshgrid(np.arange(self.shape[0]), np.arange(self.shape[1]), indexing="ij")
         self.centres = np.stack([x1 - (i + 0.5) * res, y1 - (j + 0.5) * res], axis=-1).reshape(-1, 2)
-
-
-@dataclass
-class StaticRaster:
-    """bits (Hg, Wg) uint8, bit c = static channel c, cell [r, c] spans global
-    x in x0 + [c, c + 1) * res, y in y0 + [r, r + 1) * res."""
-
-    bits: np.ndarray
-    x0: float
-    y0: float
-    res: float
-
-
-def build_static_raster(
-    m: MapData, centre_xy: np.ndarray, reach: float, cfg: RasterConfig, rng: np.random.Generator
-) -> StaticRaster:
-    """Rasterize the map once around the points ``centre_xy`` (K, 2) (the ego track), ``reach`` m
-    beyond them; ``rng`` draws the worn markings."""
-    g = cfg.global_res
-    x0, y0 = np.floor((centre_xy.min(0) - reach) / g) * g
-    x1, y1 = np.ceil((centre_xy.max(0) + reach) / g) * g
-    sr = StaticRaster(np.zeros((round((y1 - y0) / g), round((x1 - x0) / g)), np.uint8), x0, y0, g)
-    for poly in m.drivable:
-        _fill(sr, np.asarray(poly, float), DRIVABLE)
-    for poly in m.crossings:
-        _fill(sr, np.asarray(poly, float), CROSSINGS)
-    worn = cfg.noise and cfg.worn_prob > 0
-    for line in m.dividers:
-        pts = resample_max_spacing(np.asarray(line, float), g / 2)
-        if worn:
-            stretch = (arc_length(pts) // cfg.worn_stretch).astype(int)
-            pts = pts[rng.random(stretch[-1] + 1)[stretch] >= cfg.worn_prob]
-        _stamp(sr, pts, cfg.line_width, DIVIDERS)
-    for line in m.boundaries:
-        _stamp(sr, resample_max_spacing(np.asarray(line, float), g / 2), cfg.line_width, BOUNDARIES)
-    return sr
-
-
-def _fill(sr: StaticRaster, poly: np.ndarray, channel: int) -> None:
-    """Set ``channel`` in cells whose centre lies inside the polygon (N, 2)."""
-    h, w = sr.bits.shape
-    c0, r0 = np.maximum(np.floor((poly.min(0) - (sr.x0, sr.y0)) / sr.res).astype(int), 0)
-    c1, r1 = np.minimum(np.ceil((poly.max(0) - (sr.x0, sr.y0)) / sr.res).astype(int), (w, h))
-    if c1 <= c0 or r1 <= r0:
-        return
-    r, c = np.mgrid[r0:r1, c0:c1]
-    centres = np.stack([sr.x0 + (c + 0.5) * sr.res, sr.y0 + (r + 0.5) * sr.res], -1).reshape(-1, 2)
-    inside = Path(poly).contains_points(centres).reshape(r.shape)
-    sr.bits[r[inside], c[inside]] |= np.uint8(1 << channel)
-
-
-def _stamp(sr: StaticRaster, pts: np.ndarray, width: float, channel: int) -> None:
-    """Set ``channel`` in a disc of diameter about ``width`` around every point (N, 2)."""
-    rad = max(int(round(width / (2 * sr.res))), 0)
-    dr, dc = np.mgrid[-rad : rad + 1, -rad : rad + 1]
-    disc = dr**2 + dc**2 <= rad**2
-    c = np.floor((pts[:, 0] - sr.x0) / sr.res).astype(int)[:, None] + dc[disc][None]
-    r = np.floor((pts[:, 1] - sr.y0) / sr.res).astype(int)[:, None] + dr[disc][None]
-    ok = (r >= 0) & (r < sr.bits.shape[0]) & (c >= 0) & (c < sr.bits.shape[1])
-    sr.bits[r[ok], c[ok]] |= np.uint8(1 << channel)
-
-
-def static_layers(sr: StaticRaster, grid: RasterGrid, origin: np.ndarray, yaw: float) -> np.ndarray:
-    """(4, H, W) uint8 static channels in the ego frame of pose (origin (2,), yaw)."""
-    xy = from_ego(grid.centres, origin, yaw)
-    c = np.floor((xy[:, 0] - sr.x0) / sr.res).astype(int)
-    r = np.floor((xy[:, 1] - sr.y0) / sr.res).astype(int)
-    ok = (r >= 0) & (r < sr.bits.shape[0]) & (c >= 0) & (c < sr.bits.shape[1])
-    v = np.where(ok, sr.bits[np.clip(r, 0, sr.bits.shape[0] - 1), np.clip(c, 0, sr.bits.shape[1] - 1)], 0)
-    layers = (v[None] >> np.arange(STATIC_CHANNELS, dtype=np.uint8)[:, None]) & 1
-    return (layers * 255).astype(np.uint8).reshape(STATIC_CHANNELS, *grid.shape)
+        self.centres_x, self.centres_y = self.centres[:, 0].copy(), self.centres[:, 1].copy()
 
 
 def box_cells(boxes: np.ndarray, grid: RasterGrid) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Cells whose centre lies inside a box: (box index, row, column), each (K,) int.
+    """Cells whose centre lies inside a box: (box index, row, column), each (K,) int, box by box,
+    row-major within a box.
 
     boxes (n, 5): x, y, length, width, yaw in the ego frame; only each box's window is tested."""
     (_, x1), (_, y1) = grid.box
@@ -136,20 +55,48 @@ def box_cells(boxes: np.ndarray, grid: RasterGrid) -> tuple[np.ndarray, np.ndarr
     i1 = np.clip(np.floor((x1 - x + ex) / grid.res - 0.5), None, grid.shape[0] - 1).astype(int)
     j0 = np.clip(np.ceil((y1 - y - ey) / grid.res - 0.5), 0, None).astype(int)
     j1 = np.clip(np.floor((y1 - y + ey) / grid.res - 0.5), None, grid.shape[1] - 1).astype(int)
-    seen = np.flatnonzero((i1 >= i0) & (j1 >= j0))
-    if not len(seen):
-        return (np.zeros(0, int),) * 3
-    i = i0[seen, None, None] + np.arange((i1 - i0)[seen].max() + 1)[None, :, None]
-    j = j0[seen, None, None] + np.arange((j1 - j0)[seen].max() + 1)[None, None, :]
-    dx = (x1 - (i + 0.5) * grid.res) - x[seen, None, None]
-    dy = (y1 - (j + 0.5) * grid.res) - y[seen, None, None]
-    cs, sn = c[seen, None, None], s[seen, None, None]
-    inside = (np.abs(cs * dx + sn * dy) <= hl[seen, None, None]) & (
-        np.abs(cs * dy - sn * dx) <= hw[seen, None, None]
-    )
-    inside &= (i <= i1[seen, None, None]) & (j <= j1[seen, None, None])
-    b, a, e = np.nonzero(inside)
-    return seen[b], i[b, a, 0], j[b, 0, e]
+    rows, cols = np.maximum(i1 - i0 + 1, 0), np.maximum(j1 - j0 + 1, 0)
+    box = np.repeat(np.arange(len(boxes)), rows * cols)
+    k = np.arange(len(box)) - np.repeat(np.cumsum(rows * cols) - rows * cols, rows * cols)  # in the window
+    i, j = i0[box] + k // cols[box], j0[box] + k % cols[box]
+    dx = (x1 - (i + 0.5) * grid.res) - x[box]
+    dy = (y1 - (j + 0.5) * grid.res) - y[box]
+    cs, sn = c[box], s[box]
+    inside = np.flatnonzero((np.abs(cs * dx + sn * dy) <= hl[box]) & (np.abs(cs * dy - sn * dx) <= hw[box]))
+    return box[inside], i[inside], j[inside]
+
+
+def shadow_candidates(
+    boxes: np.ndarray, frame: np.ndarray, occluders: np.ndarray, occluder_frame: np.ndarray, views: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Broad phase of :func:`occluded`: (box, occluder) index pairs of the same frame that may
+    hide a cell of the box (n, 5) behind the occluder (m, 5); a pair left out cannot. By bounding
+    circles seen from the frame's view point (F, 2): the directions to the two centres are at
+    most the sum of both circles' angular radii apart, and the box reaches beyond the
+    occluder's centre (with a small slack for rounding)."""
+    slack = 1e-6
+    by_frame = np.argsort(occluder_frame, kind="stable")
+    frames = occluder_frame[by_frame]
+    first, stop = np.searchsorted(frames, frame, "left"), np.searchsorted(frames, frame, "right")
+    pos, _ = gather_ranges(first, stop)
+    box, occ = np.repeat(np.arange(len(boxes)), stop - first), by_frame[pos]
+
+    def circle(b: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, ...]:
+        """centre relative to the view, its distance, the radius and the angular radius (rad;
+        >= pi, i.e. no bound, when the view point lies inside the circle)."""
+        rel = b[:, :2] - views.take(f, axis=0)
+        dist, radius = np.hypot(rel[:, 0], rel[:, 1]), np.hypot(b[:, 2], b[:, 3]) / 2 + slack
+        with np.errstate(divide="ignore"):
+            angular = np.arcsin(np.minimum(radius / dist, 1.0)) + (radius >= dist) * np.pi
+        return rel, dist, radius, angular
+
+    rb, db, radius, ab = circle(boxes, frame)
+    ro, do, _, ao = circle(occluders, occluder_frame)
+    ub, uo = rb[box], ro[occ]
+    apart = np.abs(np.arctan2(ub[:, 0] * uo[:, 1] - ub[:, 1] * uo[:, 0], (ub * uo).sum(1)))
+    reach = db[box] + radius[box] > do[occ] - slack
+    keep = np.flatnonzero(reach & (apart <= ab[box] + ao[occ] + slack))
+    return box[keep], occ[keep]
 
 
 def occluded(
@@ -159,12 +106,15 @@ def occluded(
     occluders: np.ndarray,
     occluder_frame: np.ndarray,
     views: np.ndarray,
+    pairs: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> np.ndarray:
     """(K,) bool: cell centres (K, 2) of frame ``cell_frame`` (K,) hidden, seen from that frame's
     view point ``views`` (F, 2), behind an occluder box (m, 5) of the same frame other than their
     ``owner`` (K,) (index into ``occluders``, -1 for none): inside the occluder's angular interval
-    and farther than its centre. Occluders containing their view point are ignored."""
-    rel = occluders[:, :2] - views[occluder_frame]
+    and farther than its centre. Occluders containing their view point are ignored. ``pairs``:
+    the (cell, occluder) index pairs to test (a broad phase, :func:`shadow_candidates`); None:
+    every cell with every occluder of its frame."""
+    rel = occluders[:, :2] - views.take(occluder_frame, axis=0)
     phi, dist = np.arctan2(rel[:, 1], rel[:, 0]), np.hypot(rel[:, 0], rel[:, 1])
     c, s = np.cos(occluders[:, 4:5]), np.sin(occluders[:, 4:5])
     sx = np.array([[1, 1, -1, -1]]) * occluders[:, 2:3] / 2
@@ -177,12 +127,23 @@ def occluded(
         s[:, 0] * rel[:, 0] - c[:, 0] * rel[:, 1],
     )  # view, box frame
     blocks = (np.abs(lx) > occluders[:, 2] / 2) | (np.abs(ly) > occluders[:, 3] / 2)
-    rc = cells - views[cell_frame]
-    ang = wrap_angle(np.arctan2(rc[:, 1], rc[:, 0])[:, None] - phi[None])
-    hidden = (ang >= lo) & (ang <= hi) & (np.hypot(rc[:, 0], rc[:, 1])[:, None] > dist[None])
-    hidden &= (cell_frame[:, None] == occluder_frame[None]) & blocks[None]
-    hidden &= owner[:, None] != np.arange(len(occluders))[None]
-    return hidden.any(1)
+    rc = cells - views.take(cell_frame, axis=0)
+    bearing, range_ = np.arctan2(rc[:, 1], rc[:, 0]), np.hypot(rc[:, 0], rc[:, 1])
+    if pairs is None:  # every occluder of the cell's frame: occluders sorted by frame, a range per cell
+        by_frame = np.argsort(occluder_frame, kind="stable")
+        frames = occluder_frame[by_frame]
+        first, stop = (
+            np.searchsorted(frames, cell_frame, "left"),
+            np.searchsorted(frames, cell_frame, "right"),
+        )
+        pairs = np.repeat(np.arange(len(cells)), stop - first), by_frame[gather_ranges(first, stop)[0]]
+    cell, occ = pairs
+    near = np.flatnonzero(blocks[occ] & (owner[cell] != occ) & (range_[cell] > dist[occ]))
+    occ, cell = occ[near], cell[near]
+    ang = wrap_angle(bearing[cell] - phi[occ])
+    hidden = np.zeros(len(cells), dtype=bool)
+    hidden[cell[(ang >= lo[occ]) & (ang <= hi[occ])]] = True
+    return hidden
 
 
 def _reaches(boxes: np.ndarray, box: Box) -> np.ndarray:
@@ -201,33 +162,54 @@ def agent_layers(
 
     boxes: F arrays (n_f, 5) of the real agent boxes at that frame (t0 ego frame); views (F, 2):
     the ego position at each frame (t0 ego frame), from where occlusion is judged. Boxes whose
-    bounding circle misses the range neither show nor occlude."""
+    bounding circle misses the range neither show nor occlude. The sensor effects are drawn
+    frame after frame (misses, jitter, number of false boxes, false boxes)."""
+    every = np.concatenate([np.asarray(b, np.float64).reshape(-1, 5) for b in boxes] or [np.zeros((0, 5))])
+    frame = np.repeat(np.arange(len(boxes)), [len(b) for b in boxes])
+    return agent_layers_frames(every, frame, views, grid, cfg, [rng])
+
+
+def agent_layers_frames(
+    boxes: np.ndarray,
+    frame: np.ndarray,
+    views: np.ndarray,
+    grid: RasterGrid,
+    cfg: RasterConfig,
+    rngs: list[np.random.Generator],
+) -> np.ndarray:
+    """(G, H, W): :func:`agent_layers` of G frames at once, e.g. the history frames of several
+    samples: boxes (n, 5) of frames ``frame`` (n,) (sorted), views (G, 2); ``rngs[k]`` draws the
+    sensor effects of frames k * G / len(rngs) .. (k + 1) * G / len(rngs) - 1, as agent_layers."""
     (x0, x1), (y0, y1) = grid.box
-    real = [b[_reaches(b, grid.box)] for b in boxes]
-    first = np.cumsum([0] + [len(b) for b in real])  # frame f's real boxes: first[f] .. first[f + 1]
-    shown, owner, frame = [], [], []
-    for f, r in enumerate(real):
-        idx = np.arange(first[f], first[f + 1])
-        if cfg.noise:
-            keep = rng.random(len(r)) >= cfg.miss_prob
-            r, idx = r[keep].copy(), idx[keep]
-            r[:, :2] += rng.normal(0.0, cfg.position_std, (len(r), 2))
-            lo = [x0, y0, cfg.false_size_min, cfg.false_size_min, -np.pi]
-            hi = [x1, y1, cfg.false_size_max, cfg.false_size_max, np.pi]
-            ghost = rng.uniform(lo, hi, (rng.poisson(cfg.false_rate), 5))
-            r, idx = np.concatenate([r, ghost]), np.concatenate([idx, np.full(len(ghost), -1)])
-        shown.append(r)
-        owner.append(idx)
-        frame.append(np.full(len(r), f))
-    shown, owner, frame = np.concatenate(shown).reshape(-1, 5), np.concatenate(owner), np.concatenate(frame)
+    num_frames = len(views)
+    reach = np.flatnonzero(_reaches(boxes, grid.box))
+    real, real_frame = boxes.take(reach, axis=0), frame[reach]
+    shown, owner, frame = real, np.arange(len(real)), real_frame
+    if cfg.noise:
+        lo = np.array([x0, y0, cfg.false_size_min, cfg.false_size_min, -np.pi])
+        span = np.array([x1, y1, cfg.false_size_max, cfg.false_size_max, np.pi]) - lo
+        keep, jitter, ghosts = [], [], []
+        per_rng = num_frames // len(rngs)
+        for f, n in enumerate(np.bincount(real_frame, minlength=num_frames).tolist()):
+            rng = rngs[f // per_rng]
+            keep.append(rng.random(n) >= cfg.miss_prob)
+            jitter.append(rng.normal(0.0, cfg.position_std, (int(keep[-1].sum()), 2)))
+            ghosts.append(lo + span * rng.random((rng.poisson(cfg.false_rate), 5)))  # rng.uniform(lo, hi)
+        owner = np.flatnonzero(np.concatenate(keep))
+        seen = real.take(owner, axis=0)
+        seen[:, :2] += np.concatenate(jitter)
+        n_ghost = [len(g) for g in ghosts]
+        shown = np.concatenate([seen, *ghosts])
+        owner = np.concatenate([owner, np.full(sum(n_ghost), -1)])
+        frame = np.concatenate([real_frame[owner[: len(seen)]], np.repeat(np.arange(num_frames), n_ghost)])
     b, i, j = box_cells(shown, grid)
-    if cfg.noise and cfg.occlusion and first[-1] and len(b):
-        occ = np.concatenate(real)
-        occ_frame = np.repeat(np.arange(len(real)), np.diff(first))
-        visible = ~occluded(
-            grid.centres.reshape(*grid.shape, 2)[i, j], frame[b], owner[b], occ, occ_frame, views
-        )
-        b, i, j = b[visible], i[visible], j[visible]
-    out = np.zeros((len(boxes), *grid.shape), np.uint8)
-    out[frame[b], i, j] = 255
+    cell = i * grid.shape[1] + j
+    if cfg.noise and cfg.occlusion and len(real) and len(b):
+        box, occ = shadow_candidates(shown, frame, real, real_frame, views)
+        first, stop = np.searchsorted(b, box, "left"), np.searchsorted(b, box, "right")
+        pairs = gather_ranges(first, stop)[0], np.repeat(occ, stop - first)
+        hidden = occluded(grid.centres.take(cell, axis=0), frame[b], owner[b], real, real_frame, views, pairs)
+        b, cell = b[~hidden], cell[~hidden]
+    out = np.zeros((num_frames, *grid.shape), np.uint8)
+    out.reshape(num_frames, -1)[frame[b], cell] = 255
     return out
