@@ -1,20 +1,22 @@
 # @package _global_
-# Quickstart: a small end-to-end NTT run on the CPU in minutes (not a paper row): a few procedural
-# scenarios, the CPU-size model, 3 epochs, from scratch (no stage 1).
-#   ntt-train experiment=quickstart
+# Quickstart, stage 2 (end to end, all modules: w_m 1.0, w_a 0.25, w_t 0.2, w_p 1.0) of the NTT
+# planner on the quickstart data set; data, batch and optimiser keys come from stage 1
+# (quickstart_perception.yaml). Not a paper row. scripts/quickstart.sh runs both stages:
+#   ntt-train experiment=quickstart_perception
+#   ntt-train experiment=quickstart init_from=logs/train/quickstart_perception_seed0/checkpoints/last.ckpt
 defaults:                       # composition order (later entries override earlier ones)
+  - quickstart_perception         # the shared quickstart keys (conf/experiment/quickstart_perception.yaml)
   - override /model/planner: ntt  # conf/model/planner/ntt.yaml
-  - override /stage: e2e          # all loss groups
-  - override /trainer: cpu        # conf/trainer/cpu.yaml
+  - override /stage: e2e          # all loss groups; best checkpoint by val/l2_avg
 
 name: quickstart                  # run dir: logs/train/quickstart_seed<seed>
-data:                           # data-set / DataModule keys (conf/data)
-  num_train: 16                   # scenarios per split (small)
-  num_val: 4                      # validation scenarios
-  num_test: 4                     # test scenarios (held-out town style)
-  batch_size: 8                   # samples per batch
+init_from: null                   # from scratch unless given (the script passes the stage-1 last.ckpt)
+model:                          # model keys (conf/model)
+  planner:                      # conf/model/planner/ntt.yaml
+    use_ego_status: true          # LEAK switch ON (ego speed, acceleration, yaw rate at t0; "Is Ego Status All
+                                  # You Need?"): the same past ego motion the const_vel reference reads. The
+                                  # sensor raster is drawn in the t0 ego frame, so without it the model cannot
+                                  # see its own speed (val L2 avg 3.5 m after 2 epochs vs 1.4 m with it); its
+                                  # MLP is new in stage 2 (init_from lists its keys as missing)
 trainer:                        # lightning Trainer arguments (conf/trainer)
-  max_epochs: 3                   # a few epochs
-  log_every_n_steps: 5            # log often
-optim:                          # AdamW + warm-up + cosine (OptimConfig)
-  warmup_steps: 20                # warm-up fits the short run
+  max_epochs: 4                   # stage-2 epochs

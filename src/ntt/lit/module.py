@@ -5,7 +5,9 @@ One module, two stages: the stage config sets the loss-group weights and whether
 Validation / test compute the objective (``val/loss``) and, when the planner runs, the planning
 metrics L2 and collision @ 1 / 2 / 3 s on all samples and on the turning subset
 (``turn/...``; **the turning flag is derived from the GT future: a LEAK used only to select the
-Table 3 subset**, never as a model input).
+Table 3 subset**, never as a model input). The same metrics, on the same samples, are reported
+for the constant-velocity reference plan under ``<split>/const_vel/...`` (it reads only the ego's
+past: :func:`ntt.planning.constant_velocity_plan`).
 """
 
 from __future__ import annotations
@@ -22,6 +24,9 @@ from ntt.lit.config import plain
 from ntt.lit.objective import Objective
 from ntt.lit.optim import OptimConfig, build_optimizer
 from ntt.metrics.planning import PlanCollision, PlanL2
+from ntt.planning import constant_velocity_plan
+
+BASELINE = "const_vel"  # metric prefix of the constant-velocity reference plan
 
 
 class PlanMetrics(nn.Module):
@@ -81,6 +86,7 @@ class NTTLitModule(pl.LightningModule):
         self.nav_points = nav_points
         self.save_hyperparameters({"config": config or {}})
         self.metrics = nn.ModuleDict({s: PlanMetrics(**(metric or {})) for s in ("val", "test")})
+        self.baseline_metrics = nn.ModuleDict({s: PlanMetrics(**(metric or {})) for s in ("val", "test")})
 
     @classmethod
     def from_config(cls, cfg: DictConfig | Mapping[str, Any]) -> NTTLitModule:
@@ -117,6 +123,7 @@ class NTTLitModule(pl.LightningModule):
         self.log_dict({f"{split}/{k}": v for k, v in logs.items()}, batch_size=bs, sync_dist=True)
         if self.run_planner:
             self.metrics[split].update(outputs["plan"], batch)
+            self.baseline_metrics[split].update(constant_velocity_plan(batch["ego_history"]), batch)
         return {k: v.detach() for k, v in outputs.items()}
 
     def validation_step(self, batch: dict[str, Tensor], batch_idx: int) -> dict[str, Tensor]:
@@ -129,6 +136,8 @@ class NTTLitModule(pl.LightningModule):
         if self.run_planner:
             values = self.metrics[split].compute_and_reset()
             self.log_dict({f"{split}/{k}": v for k, v in values.items()}, prog_bar=False)
+            values = self.baseline_metrics[split].compute_and_reset()
+            self.log_dict({f"{split}/{BASELINE}/{k}": v for k, v in values.items()}, prog_bar=False)
 
     def on_validation_epoch_end(self) -> None:
         self._log_metrics("val")

@@ -1,0 +1,37 @@
+"""Rule-based reference plans, computed from the ego's **past only** (no model, no map, no future).
+
+The constant-velocity plan is the floor a learned planner has to beat on open-loop L2: it keeps
+the ego's last observed displacement and repeats it along a straight line.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor
+
+from ntt.frames import FUTURE_FRAMES, HISTORY_FRAMES, KEYFRAME_DT
+
+
+def constant_velocity_plan(
+    ego_history: Tensor, num_steps: int = FUTURE_FRAMES, dt: float = KEYFRAME_DT
+) -> Tensor:
+    """The constant-velocity plan (B, num_steps, 2) in the t0 ego frame (m).
+
+    Uses only the past: the velocity is the last history displacement, from t0 - 0.5 s to t0,
+    divided by the key-frame spacing 0.5 s (``ntt.frames.KEYFRAME_DT``); waypoint ``k`` (1-based)
+    is ``v * k * dt``, a straight line from the ego origin in the direction of that displacement
+    (no turning, no acceleration).
+
+    Args:
+        ego_history: (B, 4, 3) x, y, yaw at t0 - 1.5 s .. t0 in the t0 ego frame (m, rad); the
+            last row is the ego at t0 (the origin). Only the last two rows are read.
+        num_steps: waypoints of the plan (default 6: 3 s).
+        dt: time between plan waypoints (s, default 0.5).
+    """
+    if ego_history.ndim != 3 or ego_history.shape[1:] != (HISTORY_FRAMES, 3):
+        raise ValueError(f"ego_history must be (B, {HISTORY_FRAMES}, 3), got {tuple(ego_history.shape)}")
+    if num_steps < 1 or dt <= 0:
+        raise ValueError(f"need num_steps >= 1 and dt > 0, got num_steps={num_steps}, dt={dt}")
+    velocity = (ego_history[:, -1, :2] - ego_history[:, -2, :2]) / KEYFRAME_DT  # (B, 2) m/s
+    times = dt * torch.arange(1, num_steps + 1, dtype=ego_history.dtype, device=ego_history.device)
+    return velocity[:, None, :] * times[None, :, None]
