@@ -127,6 +127,30 @@ def test_reservations_first_come_first_served():
     assert res.held[0] == -1 and res.serve(3, [0], [5.0], [True], occ, s) == [0]
 
 
+def test_reservations_priority_connector_ranks_first():
+    """A request for a priority connector (one leaving the ego's route) ranks before earlier
+    and nearer ones, but not before an overdue one."""
+    occ, _, hl = _junction()
+    s = [40.0, 42.0, 41.0]
+    for i in range(3):
+        occ.advance(i, s[i] + hl[i], s[i] - hl[i])
+    _, plain, _ = _junction()
+    prio = Reservations(plain._conflict, plain._clear, 3, priority=frozenset({3}))
+    # without priority 1 (nearer) gets 4 and 0 waits (test above); with priority 3, 0 goes first
+    assert prio.serve(0, [0, 1], [6.0, 4.0], [False, False], occ, s) == [1]
+    assert prio.held[:2] == [3, -1]
+    # 1 requested at t = 0, 0 only at t = 1: the priority request still ranks first
+    _, late, _ = _junction()
+    late = Reservations(late._conflict, late._clear, 3, priority=frozenset({3}))
+    assert late.serve(0, [1], [4.0], [True], occ, s) == [1]
+    assert late.serve(1, [0, 1], [6.0, 4.0], [False, False], occ, s) == [1]
+    # an overdue request (front past the stop line by more than half the vehicle) ranks first
+    _, over, _ = _junction()
+    over = Reservations(over._conflict, over._clear, 3, priority=frozenset({3}))
+    assert over.serve(0, [0, 1], [6.0, -2.5], [False, False], occ, s) == [0]
+    assert over.held[:2] == [-1, 4]
+
+
 def test_reservations_rank_by_request_time_then_overdue():
     occ, res, hl = _junction()
     s = [40.0, 40.0, 0.0]

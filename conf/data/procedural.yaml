@@ -30,10 +30,8 @@ styles:                         # TownStyle preset per split (ntt/data/procedura
   train: default               # training towns
   val: default                 # validation towns (same style, other seeds)
   test: heldout                 # test towns come from a style never seen in training
-traffic:                        # TrafficConfig overrides (ntt/data/procedural/style.py); e.g.
+traffic:                        # TrafficConfig overrides (ntt/data/procedural/style.py; its defaults: 30 vehicles, 30 parked, 24 pedestrians, mostly near the ego), e.g.
   duration_s: 20.0              # scenario length (s)
-  num_vehicles: 40              # moving traffic vehicles
-  num_pedestrians: 30           # pedestrians
 sample:                         # SampleConfig overrides (ntt/sample/config.py): nested nav / raster / map
   nav:                          # NavConfig (ntt/sample/config.py)
     num_points: 10              # m: navigation points after the start point (paper: 10, 5 m apart)

@@ -1,7 +1,8 @@
 """The procedural driving world, the embedded default data source.
 
 ``generate_scenario(seed, style, traffic)`` draws a town (:mod:`.town`), the ego's route and
-path (:mod:`.expert`), traffic, parked cars and pedestrians (:mod:`.traffic`) and simulates
+path (:mod:`.expert`), traffic and parked cars (:mod:`.traffic`) and pedestrians
+(:mod:`.pedestrians`), most of them near the ego's drive (:mod:`.near_ego`), and simulates
 ``traffic.duration_s`` at 10 Hz (:mod:`.simulate`). Global frame: x east, y north, meters,
 radians. Deterministic: the only randomness is ``np.random.default_rng(seed)``.
 
@@ -18,18 +19,13 @@ import numpy as np
 
 from ntt.data.procedural.boxes import box_corners, boxes_overlap
 from ntt.data.procedural.expert import EgoPlan, plan_ego
+from ntt.data.procedural.near_ego import ego_drive, start_xy
 from ntt.data.procedural.paths import make_paths, speed_envelope, stack_entries
+from ntt.data.procedural.pedestrians import Pedestrians, spawn_pedestrians
 from ntt.data.procedural.simulate import SimInput, SimResult, simulate
 from ntt.data.procedural.style import TownStyle, TrafficConfig
 from ntt.data.procedural.town import Town, build_town
-from ntt.data.procedural.traffic import (
-    Parked,
-    Pedestrians,
-    Vehicles,
-    place_parked,
-    spawn_pedestrians,
-    spawn_vehicles,
-)
+from ntt.data.procedural.traffic import Parked, Vehicles, place_parked, spawn_vehicles
 from ntt.data.scenario import PEDESTRIAN, VEHICLE, EgoTrack, Route, Scenario, Tracks
 
 __all__ = ["TownStyle", "TrafficConfig", "generate_scenario", "build_town", "Town"]
@@ -37,7 +33,15 @@ __all__ = ["TownStyle", "TrafficConfig", "generate_scenario", "build_town", "Tow
 EGO_LENGTH, EGO_WIDTH = 4.084, 1.85
 
 
-def _sim_input(ego: EgoPlan, veh: Vehicles, peds: Pedestrians, cfg: TrafficConfig) -> SimInput:
+def _priority(town: Town, ego: EgoPlan, cfg: TrafficConfig) -> frozenset[int]:
+    """Connectors leaving the ego's route lanes (their requests rank first), if ``ego_priority``."""
+    if not cfg.ego_priority:
+        return frozenset()
+    succ, conn = town.map.lane_successors, town.map.lane_is_connector
+    return frozenset(c for lane in ego.lanes for c in succ[lane] if conn[c])
+
+
+def _sim_input(town: Town, ego: EgoPlan, veh: Vehicles, peds: Pedestrians, cfg: TrafficConfig) -> SimInput:
     paths = make_paths([ego.polyline] + veh.polylines)
     v_des = np.concatenate([[ego.v_des], veh.v_des])
     v_env = speed_envelope(paths, v_des, cfg.lat_accel, cfg.curve_decel)
@@ -68,6 +72,7 @@ def _sim_input(ego: EgoPlan, veh: Vehicles, peds: Pedestrians, cfg: TrafficConfi
         ped_gate=peds.gate,
         ped_gate_end=peds.gate_end,
         ped_enabled=np.ones(len(peds.speed), bool),
+        priority=_priority(town, ego, cfg),
     )
 
 
@@ -147,10 +152,11 @@ def generate_scenario(
     rng = np.random.default_rng(seed)
     town = build_town(rng, style)
     plan = plan_ego(rng, town, style, cfg)
-    veh = spawn_vehicles(rng, town, style, cfg, plan)
-    parked = place_parked(rng, town, cfg, plan)
-    peds = spawn_pedestrians(rng, town, style, cfg, plan)
-    x = _sim_input(plan, veh, peds, cfg)
+    drive = ego_drive(plan, cfg)
+    veh = spawn_vehicles(rng, town, style, cfg, plan, drive)
+    parked = place_parked(rng, town, cfg, plan, drive)
+    peds = spawn_pedestrians(rng, town, style, cfg, start_xy(plan), drive)
+    x = _sim_input(town, plan, veh, peds, cfg)
     steps = int(round(cfg.duration_s / cfg.dt)) + 1
     n_veh, n_park = len(veh.length), len(parked.length)
     keep = np.ones(n_veh + n_park + len(peds.speed), bool)

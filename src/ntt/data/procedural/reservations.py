@@ -1,6 +1,7 @@
 """Junction reservations: a vehicle near the stop line of its next connector requests it;
 requests are served first come first served (earlier request step, then nearer to the stop
-line, then lower vehicle index) and granted unless
+line, then lower vehicle index; a request for a ``priority`` connector, one leaving the ego's
+route where its approach has the green light, counts as the earliest) and granted unless
 
 - a conflicting connector was requested earlier in the same round (granted or not),
 - a conflicting connector is held by a vehicle whose rear has not yet left the zone the two
@@ -16,14 +17,19 @@ import numpy as np
 
 from ntt.data.procedural.occupancy import INF, LaneOccupancy
 
+PRIORITY_TIME = -1e18  # the request time for a priority connector: before any step, after -inf
+
 
 class Reservations:
     """``held[i]``: the connector lane vehicle i holds (-1: none); ``free`` (V,) bool: holds none.
 
-    conflict (L, L) bool and clear (L, L) m are the town's connector conflict tables."""
+    conflict (L, L) bool and clear (L, L) m are the town's connector conflict tables; priority:
+    the connector lanes whose requests rank first (after overdue ones)."""
 
-    def __init__(self, conflict: np.ndarray, clear: np.ndarray, n_vehicles: int):
-        self._conflict, self._clear = conflict, clear
+    def __init__(
+        self, conflict: np.ndarray, clear: np.ndarray, n_vehicles: int, priority: frozenset[int] = frozenset()
+    ):
+        self._conflict, self._clear, self._priority = conflict, clear, priority
         self.held = [-1] * n_vehicles
         self.free = np.ones(n_vehicles, bool)
         self._holders: dict[int, set[int]] = {}  # held connector lane -> its holders
@@ -63,11 +69,11 @@ class Reservations:
         distance front -> stop line (m), ``blocked_ahead`` whether their way through is blocked,
         ``s`` every vehicle's arc length (m). Grants what it can and returns the vehicles left
         waiting. A request made with the front past the stop line by more than half the vehicle
-        ranks first."""
+        ranks first, then one for a priority connector."""
         hl, offs, conn_entry, c_next = lanes.hl, lanes.offs, lanes.conn_entry, lanes.c_next
         last, req_time = self._req_time, {}
         for i, d in zip(want, d_stop, strict=True):
-            now = -INF if d < -hl[i] else float(t)
+            now = -INF if d < -hl[i] else PRIORITY_TIME if c_next[i] in self._priority else float(t)
             req_time[i] = min(last.get(i, INF), now)
         self._req_time = req_time
         order = [a for _, _, a in sorted(zip(req_time.values(), d_stop, range(len(want)), strict=True))]

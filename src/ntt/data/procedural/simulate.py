@@ -6,7 +6,8 @@ ahead). Its gap is the smallest of
   overlaps, so a vehicle changing lanes is seen in both);
 - a stop line before its next junction connector while its request is not granted: a vehicle
   requests the connector when its headway plus stopping distance plus ``request_margin``
-  reaches the stop line; requests are served first come first served and granted only if no
+  reaches the stop line; requests are served first come first served (those for
+  ``SimInput.priority`` connectors first) and granted only if no
   conflicting connector is held (by a vehicle that has not yet left the shared zone) or
   requested earlier, and only if the exit has room for the vehicle and no pedestrian holds a
   crossing on the way through (no blocking the box);
@@ -66,6 +67,7 @@ class SimInput:
     ped_gate: np.ndarray
     ped_gate_end: np.ndarray
     ped_enabled: np.ndarray
+    priority: frozenset[int] = frozenset()  # connector lanes whose junction requests rank first
 
 
 @dataclass
@@ -86,7 +88,7 @@ def simulate(town: Town, x: SimInput, cfg: TrafficConfig, steps: int, stop_back:
     n_v, ent, hl = len(x.s0), x.entries, x.length / 2
     is_conn = (ent.lane >= 0) & town.map.lane_is_connector[np.maximum(ent.lane, 0)]
     lanes = LaneOccupancy(ent, is_conn, hl, LOOKAHEAD_ENTRIES, RELEASE_MARGIN, stop_back)
-    junctions = Reservations(town.conflict, town.clear, n_v)
+    junctions = Reservations(town.conflict, town.clear, n_v, x.priority)
     passages = Passages(town, ent, hl, x.max_decel, b, dt)
     ped_length = x.ped_paths.length if x.ped_paths is not None else np.zeros(0)
     walkers = Walkers(

@@ -69,10 +69,20 @@ class TrafficConfig:
 
     duration_s: float = 20.0  # T = duration_s / dt + 1 steps
     dt: float = 0.1  # simulation step (s)
-    num_vehicles: int = 30  # moving traffic vehicles (spawned near the ego start)
-    num_parked: int = 20  # parked cars on parking strips
-    num_pedestrians: int = 20
-    spawn_scale: float = 150.0  # spawn weight exp(-distance to the ego start / scale) (m)
+    num_vehicles: int = 30  # moving traffic vehicles
+    num_parked: int = 30  # parked cars on parking strips (static: nearly free to simulate)
+    num_pedestrians: int = 24
+    spawn_scale: float = 150.0  # town-wide spawns: weight exp(-distance to the ego start / scale) (m)
+    # Near the ego's drive (its path from near_ego_behind behind the start to duration_s at its
+    # desired speed ahead; "near": within near_ego_radius of it), see ntt.data.procedural.near_ego:
+    near_ego_radius: float = 30.0  # (m) covers the BEV range's half width and the junction arms
+    near_ego_behind: float = 20.0  # (m) the drive starts this far behind the ego
+    near_ego_frac: float = 0.8  # share of the moving vehicles spawned on road lanes near the drive
+    parked_near_frac: float = 0.8  # share of the parked cars on parking slots near the drive
+    ped_near_frac: float = 0.8  # share of the pedestrians on sidewalks near the drive
+    lead_prob: float = 0.6  # chance of a lead vehicle ahead of the ego in its lane at the start ...
+    lead_gap_min: float = 8.0  # ... at a bumper gap uniform in [min, max] (m), widened where
+    lead_gap_max: float = 30.0  # braking to its speed needs more, moved past a junction in the way
     truck_prob: float = 0.1  # vehicle sizes: truck 7.5 x 2.5, van 5.2 x 2.1, else car ~4.5 x 1.9
     van_prob: float = 0.15
     vehicle_speed_min: float = 7.0  # traffic desired speed (m/s), uniform
@@ -92,9 +102,11 @@ class TrafficConfig:
     lane_change_length: float = 40.0  # length of the ego's lane-change manoeuvre (m) ...
     lane_change_min_length: float = 25.0  # ... shortened down to this where the lane is short
     lane_change_cost: float = 10.0  # route planning: cost of a lane change (m)
+    ego_priority: bool = True  # requests from the ego's route lanes rank first at junctions (green light)
     request_margin: float = 5.0  # junction reservation requested at headway + stopping distance + this (m)
     ped_speed_min: float = 1.0  # pedestrian walking speed (m/s), uniform
     ped_speed_max: float = 1.6
-    ped_cross_prob: float = 0.4  # chance that a pedestrian walks over a crossing
+    ped_cross_prob: float = 0.2  # chance that a pedestrian walks over a crossing ...
+    ped_cross_reach: float = 20.0  # ... starting at most this far from it along the road (m)
     ped_late_prob: float = 0.3  # chance that a pedestrian appears during the scenario
     max_resim: int = 3  # re-simulations without agents that touched the ego (see generate_scenario)

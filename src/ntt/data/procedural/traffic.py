@@ -1,8 +1,16 @@
-"""The other road users: moving vehicles on random lane sequences, parked cars on parking
-strips and pedestrians on sidewalks and crossings (global frame, meters, m/s).
+"""The other vehicles: moving vehicles on lane sequences and parked cars on parking strips
+(global frame, meters, m/s).
 
-Everything is placed near the ego's start (weight ``exp(-distance / spawn_scale)``), never in
-the ego's way at the start (nothing on the ego's route lanes from 25 m behind to 50 m ahead).
+Moving vehicles, in this order (each kept only where it starts clear of the others on its lane):
+- with probability ``lead_prob`` a *lead vehicle* ahead of the ego in its lane (bumper gap
+  uniform in [``lead_gap_min``, ``lead_gap_max``], widened to the ego's safe gap and moved past
+  a junction in the way); it follows the ego's route up to the route's first lane change;
+- a share ``near_ego_frac`` on road lanes near the ego's drive (:mod:`.near_ego`): the ego's
+  lanes, their neighbours, the oncoming lanes and the arms of the junctions it passes;
+- the rest town-wide (lane weight ``exp(-distance to the ego start / spawn_scale)``).
+The last two drive random lane walks. On the ego's own lanes a vehicle starts only at the safe
+gap (:func:`~ntt.data.procedural.near_ego.safe_gap`) ahead of or behind the ego. Parked cars
+take a share ``parked_near_frac`` of the parking slots near the drive, the rest town-wide.
 """
 
 from __future__ import annotations
@@ -12,14 +20,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from ntt.data.procedural.expert import EgoPlan
+from ntt.data.procedural.near_ego import Drive, near_weights, safe_gap, start_xy
 from ntt.data.procedural.paths import chain_lanes
 from ntt.data.procedural.style import TownStyle, TrafficConfig
 from ntt.data.procedural.town import Town
+from ntt.geometry import arc_length
 
-EGO_CLEAR_BEHIND, EGO_CLEAR_AHEAD = 25.0, 50.0  # no vehicle spawns here on the ego's lanes (m)
 STRAIGHT_WEIGHT = 2.0  # random lane walks: a straight connector is twice as likely as a turn
-PED_SIZE = (0.5, 0.7)  # pedestrian box side (m), uniform
-GATE_CLEARANCE = 0.7  # a pedestrian waits this far before the curb (m)
+MIN_SPAWN_LANE = 20.0  # vehicles start on road lanes at least this long (m) ...
+SPAWN_START, SPAWN_END = 2.0, 8.0  # ... this far from the lane start, and from its crossing (m)
+EGO_HALF_LENGTH = 4.084 / 2
+LEAD_TRIES = 8  # positions tried for the lead vehicle
+LEAD_SPEED_MIN = 0.8  # a lead vehicle's initial and desired speeds: this share of the ego's or more
 
 
 @dataclass
@@ -42,19 +54,6 @@ class Parked:
     width: np.ndarray
 
 
-@dataclass
-class Pedestrians:
-    """Walkers on fixed paths; ``crossing`` (-1: none) is crossed on [gate, gate_end] of the path."""
-
-    polylines: list[np.ndarray]
-    speed: np.ndarray
-    spawn: np.ndarray  # first valid step
-    crossing: np.ndarray
-    gate: np.ndarray
-    gate_end: np.ndarray
-    size: np.ndarray
-
-
 def vehicle_sizes(rng: np.random.Generator, cfg: TrafficConfig, n: int) -> tuple[np.ndarray, np.ndarray]:
     """(length, width) of n vehicles: trucks ~7.5-8.5 x 2.45, vans ~5.2 x 2.05, cars ~4.5 x 1.88 (m)."""
     r = rng.random(n)
@@ -68,13 +67,9 @@ def vehicle_sizes(rng: np.random.Generator, cfg: TrafficConfig, n: int) -> tuple
     return length, width
 
 
-def _near_weights(points: np.ndarray, origin: np.ndarray, scale: float) -> np.ndarray:
-    w = np.exp(-np.linalg.norm(points - origin, axis=1) / scale)
-    return w / w.sum()
-
-
-def _lane_walk(rng: np.random.Generator, town: Town, lane: int, need: float) -> list[int]:
-    lanes, total = [lane], float(town.lane_length[lane])
+def _lane_walk(rng: np.random.Generator, town: Town, lanes: list[int], need: float) -> list[int]:
+    """``lanes`` extended by random successors until the sequence is ``need`` m long."""
+    lanes, total = list(lanes), float(town.lane_length[lanes].sum())
     while total < need:
         succ = town.map.lane_successors[lanes[-1]]
         w = np.array([STRAIGHT_WEIGHT if town.lane_turn[j] == 0 else 1.0 for j in succ])
@@ -83,120 +78,150 @@ def _lane_walk(rng: np.random.Generator, town: Town, lane: int, need: float) -> 
     return lanes
 
 
+def _spawn_range(town: Town, style: TownStyle, lane: int) -> tuple[float, float]:
+    """Lane arc lengths (m) where a vehicle centre may start on ``lane``."""
+    return SPAWN_START, float(town.lane_length[lane]) - style.crossing_width - SPAWN_END
+
+
+def _start_speed(town: Town, style: TownStyle, cfg: TrafficConfig, lane: int, q: float, v: float) -> float:
+    """``v`` (m/s), or less where a vehicle at arc length q of ``lane`` must brake comfortably
+    to stop before the end of the lane's spawn range (its crossing)."""
+    return min(v, float(np.sqrt(2 * cfg.comfort_decel * max(_spawn_range(town, style, lane)[1] - q, 0.0))))
+
+
+def _near_slots(
+    town: Town, style: TownStyle, road: np.ndarray, drive: Drive
+) -> tuple[np.ndarray, np.ndarray]:
+    """(lane, lane arc length) of the vertices of the lanes ``road`` near the drive where a
+    vehicle may start."""
+    polys = [town.map.lanes[i] for i in road]
+    lane = np.concatenate([np.full(len(p), i) for i, p in zip(road, polys, strict=True)])
+    q = np.concatenate([arc_length(p) for p in polys])
+    hi = town.lane_length[lane] - style.crossing_width - SPAWN_END
+    ok = (q >= SPAWN_START) & (q <= hi) & drive.near(np.concatenate(polys))
+    return lane[ok], q[ok]
+
+
+def _lead(town: Town, style: TownStyle, ego: EgoPlan, p_min: float) -> tuple[int, float] | None:
+    """(route index, lane arc length) of the first start position at path arc length >= p_min on
+    a road lane of the ego's route, within the lane's spawn range and where the ego's path runs
+    on that lane alone (not during a lane change)."""
+    ent = ego.entries
+    for k, (lane, off, start, end) in enumerate(ent):
+        if town.map.lane_is_connector[lane] or town.lane_length[lane] < MIN_SPAWN_LANE:
+            continue
+        lo, hi = _spawn_range(town, style, lane)
+        alone_from = max(start, ent[k - 1][3]) if k > 0 else start
+        alone_to = min(end, ent[k + 1][2]) if k + 1 < len(ent) else end
+        q = max(p_min - off, lo, alone_from - off)
+        if q <= min(hi, alone_to - off):
+            return k, q
+    return None
+
+
 def spawn_vehicles(
-    rng: np.random.Generator, town: Town, style: TownStyle, cfg: TrafficConfig, ego: EgoPlan
+    rng: np.random.Generator, town: Town, style: TownStyle, cfg: TrafficConfig, ego: EgoPlan, drive: Drive
 ) -> Vehicles:
-    """Up to ``num_vehicles`` vehicles on road lanes, spaced so that none starts blocked."""
-    lanes_xy = town.map.lanes
-    road = np.flatnonzero(~town.map.lane_is_connector & (town.lane_length >= 20.0))
-    mids = np.array([lanes_xy[i][len(lanes_xy[i]) // 2] for i in road])
-    ego_xy = interp_xy(ego.polyline, ego.s0)
-    picks = rng.choice(road, size=3 * cfg.num_vehicles, p=_near_weights(mids, ego_xy, cfg.spawn_scale))
-    ego_off = {}
+    """Up to ``num_vehicles`` moving vehicles (see the module docstring), none starting blocked."""
+    n_all = cfg.num_vehicles
+    road = np.flatnonzero(~town.map.lane_is_connector & (town.lane_length >= MIN_SPAWN_LANE))
+    mids = np.array([town.map.lanes[i][len(town.map.lanes[i]) // 2] for i in road])
+    ego_xy = start_xy(ego)
+    far = rng.choice(road, size=3 * n_all, p=near_weights(mids, ego_xy, cfg.spawn_scale))
+    near_lane, near_q = _near_slots(town, style, road, drive)
+    n_near = int(round(cfg.near_ego_frac * n_all)) if len(near_lane) else 0
+    near = rng.integers(0, len(near_lane), 3 * n_near) if n_near else np.zeros(0, np.int64)
+    n_cand = 1 + len(near) + len(far)  # candidate 0 is the lead vehicle
+    lengths, widths = vehicle_sizes(rng, cfg, n_cand)
+    v_des = rng.uniform(cfg.vehicle_speed_min, cfg.vehicle_speed_max, n_cand)
+    v_start = v_des * rng.uniform(0.5, 1.0, n_cand)
+    ego_off: dict[int, float] = {}
     for lane, off, _, _ in ego.entries:
         ego_off.setdefault(lane, off)
     placed: dict[int, list[tuple[float, float]]] = {}
     out = Vehicles([], [], [], [], [], [], [])
-    lengths, widths = vehicle_sizes(rng, cfg, len(picks))
-    for i, lane in enumerate(picks):
-        if len(out.s0) >= cfg.num_vehicles:
-            break
-        lane = int(lane)
-        length = float(town.lane_length[lane])
-        v_des = rng.uniform(cfg.vehicle_speed_min, cfg.vehicle_speed_max)
-        s = rng.uniform(2.0, max(2.5, length - style.crossing_width - 8.0))
-        room = max(length - s - style.crossing_width - 8.0, 0.0)
-        v0 = min(v_des * rng.uniform(0.5, 1.0), np.sqrt(2 * cfg.comfort_decel * room))
-        if lane in ego_off and -EGO_CLEAR_BEHIND < ego_off[lane] + s - ego.s0 < EGO_CLEAR_AHEAD:
-            continue
-        if any(abs(s - s2) < 6.0 + lengths[i] + 1.2 * max(v0, v2) for s2, v2 in placed.get(lane, [])):
-            continue
-        placed.setdefault(lane, []).append((s, v0))
-        seq = _lane_walk(rng, town, lane, s + cfg.vehicle_speed_max * cfg.duration_s + 30.0)
-        out.polylines.append(np.concatenate([lanes_xy[j] for j in seq]))
+    need = cfg.vehicle_speed_max * cfg.duration_s + 30.0
+
+    def place(lanes: list[int], q: float, i: int, v_start: float) -> bool:
+        """Start vehicle i (size index) at arc length q of lanes[0] at speed v_start (see
+        _start_speed), unless it is not clear of the ego and the vehicles on its lane."""
+        lane, hl = lanes[0], lengths[i] / 2
+        v0 = _start_speed(town, style, cfg, lane, q, v_start)
+        if lane in ego_off:
+            p = ego_off[lane] + q
+            if abs(p - ego.s0) - EGO_HALF_LENGTH - hl < safe_gap(p > ego.s0, ego.v0, v0, cfg):
+                return False
+        if any(abs(q - q2) < 6.0 + lengths[i] + 1.2 * max(v0, v2) for q2, v2 in placed.get(lane, [])):
+            return False
+        placed.setdefault(lane, []).append((q, v0))
+        seq = _lane_walk(rng, town, lanes, q + need)
+        out.polylines.append(np.concatenate([town.map.lanes[j] for j in seq]))
         out.entries.append(chain_lanes(seq, town.lane_length))
-        out.s0.append(s)
-        out.v0.append(v0)
-        out.v_des.append(v_des)
-        out.length.append(lengths[i])
-        out.width.append(widths[i])
+        for name, value in (
+            ("s0", q),
+            ("v0", v0),
+            ("v_des", v_des[i]),
+            ("length", lengths[i]),
+            ("width", widths[i]),
+        ):
+            getattr(out, name).append(value)
+        return True
+
+    if n_all and rng.random() < cfg.lead_prob:
+        v_start[0] = ego.v0 * rng.uniform(LEAD_SPEED_MIN, 1.0)  # it goes with the flow ...
+        v_des[0] = ego.v_des * rng.uniform(LEAD_SPEED_MIN, 1.0)  # ... and the ego catches up
+        gap, reach = rng.uniform(cfg.lead_gap_min, cfg.lead_gap_max), EGO_HALF_LENGTH + lengths[0] / 2
+        for _ in range(LEAD_TRIES):  # move on until the gap is safe at the speed it can start with
+            at = _lead(town, style, ego, ego.s0 + reach + gap)
+            if at is None:
+                break
+            k, q = at
+            gap = max(
+                gap, safe_gap(True, ego.v0, _start_speed(town, style, cfg, ego.lanes[k], q, v_start[0]), cfg)
+            )
+            if ego.entries[k][1] + q - ego.s0 - reach >= gap:
+                lanes = [ego.lanes[k]]
+                for nxt in ego.lanes[k + 1 :]:  # the route, up to its first lane change
+                    if nxt not in town.map.lane_successors[lanes[-1]]:
+                        break
+                    lanes.append(nxt)
+                place(lanes, q, 0, v_start[0])
+                break
+    jitter = rng.uniform(-0.5, 0.5, len(near)) * 2.5
+    for j, slot in enumerate(near.tolist()):
+        if len(out.s0) >= n_near:
+            break
+        lo, hi = _spawn_range(town, style, int(near_lane[slot]))
+        place([int(near_lane[slot])], float(np.clip(near_q[slot] + jitter[j], lo, hi)), 1 + j, v_start[1 + j])
+    far_q = rng.random(len(far))
+    for j, lane in enumerate(far.tolist()):
+        if len(out.s0) >= n_all:
+            break
+        lo, hi = _spawn_range(town, style, lane)
+        i = 1 + len(near) + j
+        place([lane], lo + far_q[j] * max(hi - lo, 0.5), i, v_start[i])
     for name in ("s0", "v0", "v_des", "length", "width"):
         setattr(out, name, np.asarray(getattr(out, name), dtype=np.float64))
     return out
 
 
-def interp_xy(poly: np.ndarray, s: float) -> np.ndarray:
-    cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(poly, axis=0), axis=1))])
-    return np.array([np.interp(s, cum, poly[:, 0]), np.interp(s, cum, poly[:, 1])])
-
-
-def place_parked(rng: np.random.Generator, town: Town, cfg: TrafficConfig, ego: EgoPlan) -> Parked:
-    """Cars and vans on free parking slots near the ego start."""
+def place_parked(
+    rng: np.random.Generator, town: Town, cfg: TrafficConfig, ego: EgoPlan, drive: Drive
+) -> Parked:
+    """Cars and vans on free parking slots (see the module docstring)."""
     slots = town.roads.parking
     if not slots or cfg.num_parked == 0:
         return Parked(np.zeros((0, 3)), np.zeros(0), np.zeros(0))
     slots = np.concatenate(slots)
     n = min(cfg.num_parked, len(slots))
-    pick = rng.choice(
-        len(slots),
-        size=n,
-        replace=False,
-        p=_near_weights(slots[:, :2], interp_xy(ego.polyline, ego.s0), cfg.spawn_scale),
-    )
-    pose = slots[pick].copy()
+    near = np.flatnonzero(drive.near(slots[:, :2]))
+    n_near = min(int(round(cfg.parked_near_frac * n)), len(near))
+    pick = rng.choice(near, size=n_near, replace=False)
+    w = near_weights(slots[:, :2], start_xy(ego), cfg.spawn_scale)
+    w[pick] = 0.0
+    rest = rng.choice(len(slots), size=n - n_near, replace=False, p=w / w.sum()) if n > n_near else pick[:0]
+    pose = slots[np.concatenate([pick, rest])].copy()
     pose[:, 2] += rng.uniform(-0.03, 0.03, n)
     no_trucks = TrafficConfig(truck_prob=0.0, van_prob=cfg.van_prob)
     length, width = vehicle_sizes(rng, no_trucks, n)
     return Parked(pose, length, width)
-
-
-def spawn_pedestrians(
-    rng: np.random.Generator, town: Town, style: TownStyle, cfg: TrafficConfig, ego: EgoPlan
-) -> Pedestrians:
-    """Pedestrians on sidewalks (``sidewalk_offset`` beyond the curb); a share of them walk to
-    the crossing at one end of their road, cross it and walk back on the other side."""
-    net, cw = town.network, style.crossing_width
-    mids = np.array([ref[len(ref) // 2] for ref in net.reference])
-    roads = rng.choice(
-        len(mids),
-        size=cfg.num_pedestrians,
-        p=_near_weights(mids, interp_xy(ego.polyline, ego.s0), cfg.spawn_scale),
-    )
-    crossings_of: dict[int, list[int]] = {}
-    for c, (e, _) in enumerate(town.roads.crossing_road):
-        crossings_of.setdefault(e, []).append(c)
-    out = Pedestrians([], [], [], [], [], [], [])
-    steps = int(round(cfg.duration_s / cfg.dt)) + 1
-    for e in roads:
-        frame = town.roads.frames[e]
-        half, length = float(net.half_width[e]), frame.length
-        lateral = rng.choice([-1.0, 1.0]) * (half + style.sidewalk_offset)
-        s_a = rng.uniform(cw + 2.0, length - cw - 2.0)
-        cross = crossings_of.get(int(e), [])
-        crossing, gate, gate_end = -1, 0.0, 0.0
-        if cross and rng.random() < cfg.ped_cross_prob:
-            crossing = int(rng.choice(cross))
-            end = town.roads.crossing_road[crossing][1]
-            s_e = cw / 2 if end == 0 else length - cw / 2
-            back = s_e + (1.0 if end == 0 else -1.0) * rng.uniform(15.0, 40.0)
-            walk = frame.points(np.linspace(s_a, s_e, 6), lateral)
-            back_walk = frame.points(np.linspace(s_e, np.clip(back, cw / 2, length - cw / 2), 6), -lateral)
-            poly = np.concatenate([walk, back_walk])
-            walked = float(np.linalg.norm(np.diff(walk, axis=0), axis=1).sum())
-            gate = walked + style.sidewalk_offset - GATE_CLEARANCE
-            gate_end = walked + style.sidewalk_offset + 2 * half + GATE_CLEARANCE
-        else:
-            s_b = cw / 2 + 1.0 if rng.random() < 0.5 else length - cw / 2 - 1.0
-            poly = frame.points(np.linspace(s_a, s_b, 6), lateral)
-        out.polylines.append(poly)
-        out.crossing.append(crossing)
-        out.gate.append(gate)
-        out.gate_end.append(gate_end)
-        out.speed.append(rng.uniform(cfg.ped_speed_min, cfg.ped_speed_max))
-        out.spawn.append(int(rng.integers(0, steps // 2)) if rng.random() < cfg.ped_late_prob else 0)
-        out.size.append(rng.uniform(*PED_SIZE))
-    out.speed, out.gate, out.gate_end, out.size = (
-        np.asarray(x, dtype=np.float64) for x in (out.speed, out.gate, out.gate_end, out.size)
-    )
-    out.spawn, out.crossing = np.asarray(out.spawn, dtype=np.int64), np.asarray(out.crossing, dtype=np.int64)
-    return out
