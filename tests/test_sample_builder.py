@@ -139,3 +139,21 @@ def test_turning_samples_get_the_left_command():
     assert commands[0] == 2 and 1 in commands and 0 not in commands
     for s in samples:
         assert s["turning"] == (np.abs(s["ego_future"][:, 1]).max() > 2.0)
+
+
+@pytest.mark.parametrize("compensated", [True, False])
+def test_history_frames_drawn_motion_compensated_or_in_their_own_ego_frame(compensated):
+    """A parked car 10 m ahead of the ego at t0 (ego at 10 m/s): motion-compensated, all four
+    history channels put it on the same rows; uncompensated, the t0 - 1.5 s channel shows it 15 m
+    (30 rows of 0.5 m) further ahead, as the sensor saw it then."""
+    from ntt.sample.config import RasterConfig
+
+    scn = straight_road_scenario(num_agents=4)
+    scn.agents.xy[3, :, 0] = 40.0  # the parked car: x = 40 m, in the ego lane's neighbourhood
+    scn.agents.valid[:3] = False  # nothing else
+    cfg = SampleConfig(raster=RasterConfig(noise=False, motion_compensated=compensated))
+    sample = next(s for s in build_samples(scn, cfg) if s["meta"][1] == 30)  # ego at x = 30
+    rows = [np.flatnonzero(sample["raster"][4 + k].any(axis=1)).mean() for k in range(4)]
+    assert rows[3] == pytest.approx((30.0 - 10.0) / 0.5 - 0.5, abs=1.0)  # t0: 10 m ahead
+    shift = rows[3] - rows[0]
+    assert shift == pytest.approx(0.0 if compensated else 30.0, abs=1.0)

@@ -137,15 +137,25 @@ def _samples(
     # the range, in the t0 ego frame (the raster ignores the others, the t0 agents are inside it)
     frame, agent = np.nonzero(ctx.real[:, hist.ravel()].T)
     at, of = hist.ravel()[frame], frame // H
+    # each history frame is drawn in the t0 ego frame (motion_compensated: the ego's own motion is
+    # removed, as odometry would) or in the ego frame of its own step (the sensor's view then:
+    # static scenery moves across the frames by the ego's motion)
+    if cfg.raster.motion_compensated:
+        view_xy, view_c, view_s, view_yaw = origins[of], cs[of], sn[of], ego_yaw[of]
+    else:
+        view_yaw = scn.ego.yaw[at].astype(np.float64)
+        view_xy, view_c, view_s = scn.ego.xy[at].astype(np.float64), np.cos(view_yaw), np.sin(view_yaw)
+        views = np.zeros_like(views)
     xy = _at_steps(tr.xy, agent, at)
-    near = np.flatnonzero(np.hypot(xy[:, 0] - origins[of, 0], xy[:, 1] - origins[of, 1]) <= ctx.reach[agent])
+    near = np.flatnonzero(np.hypot(xy[:, 0] - view_xy[:, 0], xy[:, 1] - view_xy[:, 1]) <= ctx.reach[agent])
     frame, agent, at, of, xy = frame[near], agent[near], at[near], of[near], xy[near]
+    view_xy, view_c, view_s, view_yaw = view_xy[near], view_c[near], view_s[near], view_yaw[near]
     boxes = np.column_stack(
         [
-            to_ego_rows(xy, origins[of], cs[of], sn[of]),
+            to_ego_rows(xy, view_xy, view_c, view_s),
             tr.length[agent],
             tr.width[agent],
-            _yaw_rows(_at_steps(tr.yaw, agent, at), ego_yaw[of]),
+            _yaw_rows(_at_steps(tr.yaw, agent, at), view_yaw),
         ]
     )
     rngs = [_rng(seed, scenario_index, _SENSOR, int(s)) for s in steps]

@@ -47,6 +47,8 @@ class RasterConfig:
     res: float = RASTER_RES  # raster cell (m); the shape follows from the BEV range
     global_res: float = 0.25  # per-scenario static map grid (m)
     line_width: float = 0.5  # drawn width of dividers and boundaries (m, rounded to global cells)
+    motion_compensated: bool = True  # True: history agent frames drawn in the t0 ego frame (ego motion
+    # removed, hidden from the model); False: each in its own step's ego frame (static agents shift)
     noise: bool = True  # master switch of the sensor effects below
     occlusion: bool = True  # hide agent cells in the angular shadow of a nearer agent
     miss_prob: float = 0.05  # an agent is missed in a frame with this probability
