@@ -37,4 +37,5 @@ sample:                         # SampleConfig overrides (ntt/sample/config.py):
     num_points: 10              # m: navigation points after the start point (paper: 10, 5 m apart)
     noise: true                 # meter-level route error (lateral bias, shift, jitter); false: exact road path
   raster:                       # RasterConfig (ntt/sample/config.py)
+    motion_compensated: true    # history agent frames in the t0 ego frame (false: each in its own ego frame)
     noise: true                 # sensor effects (occlusion, misses, false boxes, position noise, worn paint)
