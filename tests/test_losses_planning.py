@@ -14,6 +14,7 @@ from ntt.losses.planning_loss import (
     PlanCollisionLoss,
     PlanDirectionLoss,
     PlanRegressionLoss,
+    compact_polylines,
 )
 from ntt.losses.target_loss import TargetLoss
 
@@ -243,3 +244,51 @@ def test_every_term_finite_without_predictions(num):
         total = total + value
     total.backward()
     assert torch.isfinite(plan.grad).all()
+
+
+# ---------------------------------------------------------------- compaction of the kept map elements
+
+
+def _random_map_scene(seed: int, B: int = 4, L: int = 12) -> dict:
+    g = torch.Generator().manual_seed(seed)
+    logits = torch.randn(B, L, 5, generator=g) * 3.0  # some elements confident, of mixed classes
+    start = torch.randn(B, L, 1, 2, generator=g) * 4
+    points = torch.cumsum(torch.randn(B, L, 20, 2, generator=g), dim=2) + start
+    plan = torch.cumsum(torch.randn(B, 6, 2, generator=g) + torch.tensor([1.5, 0.0]), dim=1)
+    return {"plan": plan, "map_logits": logits, "map_points": points}
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("detach", [True, False])
+def test_boundary_and_direction_equal_the_uncompacted_reference(seed, detach, monkeypatch):
+    """The losses on the compacted kept elements equal the slow path over all L slots (values and
+    gradients w.r.t. plan and map points), checked by switching the compaction off."""
+    from ntt.losses import planning_loss
+
+    def run(compact: bool) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
+        if not compact:
+            monkeypatch.setattr(planning_loss, "compact_polylines", lambda points, keep: (points, keep))
+        else:
+            monkeypatch.undo()
+        outputs = {k: v.clone().requires_grad_(k != "map_logits") for k, v in _random_map_scene(seed).items()}
+        terms = (PlanBoundaryLoss(detach_perception=detach), PlanDirectionLoss(detach_perception=detach))
+        values = [term(outputs, _batch(4))[term.name] for term in terms]
+        torch.stack(values).sum().backward()
+        grads = [outputs["plan"].grad] + ([] if detach else [outputs["map_points"].grad])
+        return values, grads
+
+    fast_values, fast_grads = run(True)
+    slow_values, slow_grads = run(False)
+    assert any(v.item() > 0 for v in slow_values)  # the scene exercises the terms
+    for fast, slow in zip(fast_values + fast_grads, slow_values + slow_grads, strict=True):
+        torch.testing.assert_close(fast, slow)
+
+
+def test_compact_polylines_keeps_order_and_pads_to_largest_count():
+    points = torch.arange(3 * 4 * 2 * 2, dtype=torch.float32).view(3, 4, 2, 2)
+    keep = torch.tensor([[False, True, False, True], [True, False, False, False], [False] * 4])
+    out, mask = compact_polylines(points, keep)
+    assert out.shape == (3, 2, 2, 2)
+    assert mask.tolist() == [[True, True], [True, False], [False, False]]
+    torch.testing.assert_close(out[0], points[0, [1, 3]])
+    torch.testing.assert_close(out[1, 0], points[1, 0])

@@ -184,6 +184,9 @@ def test_each_sample_is_independent_of_the_batch():
     for b in range(4):
         alone, alone_mask = sampler(logits[b : b + 1], points[b : b + 1])
         torch.testing.assert_close(cand[b][mask[b]], alone[0][alone_mask[0]])
+    again, again_mask = sampler(logits, points)  # the per-batch-size grid cache is reused as is
+    torch.testing.assert_close(again, cand)
+    assert torch.equal(again_mask, mask)
 
 
 def test_cpu_default_is_coarser_than_dense():

@@ -46,6 +46,18 @@ def polyline_segments(points: Tensor, valid: Tensor) -> tuple[Tensor, Tensor, Te
             valid[:, :, None].expand(-1, -1, n).flatten(1, 2))  # fmt: skip
 
 
+def compact_polylines(points: Tensor, keep: Tensor) -> tuple[Tensor, Tensor]:
+    """Move each sample's kept polylines to the front and drop the slots no sample keeps:
+    points (B, L, P, 2), keep (B, L) bool -> (B, L', P, 2), (B, L') with L' = the largest
+    per-sample count (at least 1). The kept polylines and their order are unchanged, so every
+    masked reduction over them gives the same result, on ~L / L' times fewer segments.
+    (One host sync for L'.)"""
+    count = int(keep.sum(dim=1).max()) if keep.numel() else 0
+    order = keep.to(torch.uint8).argsort(dim=1, descending=True, stable=True)[:, : max(count, 1)]
+    index = order[:, :, None, None].expand(-1, -1, *points.shape[2:])
+    return points.gather(1, index), keep.gather(1, order)
+
+
 def point_segment_distance(points: Tensor, starts: Tensor, ends: Tensor, eps: float = 1e-12) -> Tensor:
     """Distances (B, T, S) from points (B, T, 2) to segments starts / ends (B, S, 2) (meters)."""
     ab = (ends - starts)[:, None]  # (B, 1, S, 2)
@@ -86,7 +98,7 @@ class _PlanTerm(LossTerm):
 
     def _map_segments(self, outputs: dict[str, Tensor], cls: int) -> tuple[Tensor, Tensor, Tensor]:
         keep = class_probabilities(outputs["map_logits"].detach())[..., cls] >= self.score_threshold
-        return polyline_segments(self._perception(outputs["map_points"]), keep)
+        return polyline_segments(*compact_polylines(self._perception(outputs["map_points"]), keep))
 
     def _result(self, per_step: Tensor, batch: dict[str, Tensor]) -> dict[str, Tensor]:
         return {self.name: self.weight * reduce_steps(per_step, batch["ego_future_mask"])}

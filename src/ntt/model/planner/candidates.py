@@ -139,37 +139,51 @@ class TargetCandidateSampler:
         (x0, x1), (y0, y1) = self.cfg.x_range, self.cfg.y_range
         self.cells_y = int(math.ceil((y1 - y0) / res)) + 1
         self.cells_per_sample = (int(math.ceil((x1 - x0) / res)) + 1) * self.cells_y
-        self._constants: dict[tuple[torch.device, torch.dtype], tuple[Tensor, Tensor, Tensor]] = {}
+        self._constants: dict[tuple[torch.device, torch.dtype], tuple[Tensor, Tensor, Tensor, Tensor]] = {}
+        self._batch_grids: dict[tuple[torch.device, torch.dtype, int], tuple[Tensor, Tensor]] = {}
 
     @torch.no_grad()
     def __call__(self, map_logits: Tensor, map_points: Tensor) -> tuple[Tensor, Tensor]:
         cfg, B = self.cfg, map_points.shape[0]
-        offsets, grid, grid_cell = self._constants_for(map_points.device, map_points.dtype)
+        offsets, bounds = self._constants_for(map_points.device, map_points.dtype)[:2]
+        grid, batch_cell = self._batch_grid(map_points.device, map_points.dtype, B)
         prob = class_probabilities(map_logits.detach())[..., cfg.centerline_class]
         line_sample, line_query = (prob >= cfg.score_threshold).nonzero(as_tuple=True)  # (L,) each
         lines = map_points.detach()[line_sample, line_query]  # (L, P, 2)
         lane, valid = self._lane_points(lines, offsets)  # (O, L, S, 2), (L, S)
-        lane_cell = self._cell(lane) + (line_sample * self.cells_per_sample)[:, None]
+        lane_cell = self._cell(lane, bounds) + (line_sample * self.cells_per_sample)[:, None]
         # invalid or outside the range: a cell past every sample's, dropped below
-        lane_cell = lane_cell.masked_fill(~(valid & self._in_range(lane)), B * self.cells_per_sample)
-        batch_cell = grid_cell + self.cells_per_sample * torch.arange(B, device=grid.device)[:, None]
+        lane_cell = lane_cell.masked_fill(~(valid & self._in_range(lane, bounds)), B * self.cells_per_sample)
         # priority order (the first candidate of a cell wins): on-line points, offsets, the grid
-        cand = torch.cat([lane.flatten(0, 2), grid.repeat(B, 1)])  # (O * L * S + B * G, 2)
+        cand = torch.cat([lane.flatten(0, 2), grid])  # (O * L * S + B * G, 2)
         cell, order = torch.cat([lane_cell.flatten(), batch_cell.flatten()]).sort(stable=True)
         first = cell < B * self.cells_per_sample
         first[1:] &= cell[1:] != cell[:-1]
         return self._pad(cand[order[first]], cell[first] // self.cells_per_sample, B)
 
-    def _constants_for(self, device: torch.device, dtype: torch.dtype) -> tuple[Tensor, Tensor, Tensor]:
-        """Cached constants: lateral offsets (O,) m with 0 first, the forward grid in range
-        (G, 2) m and its cells (G,) int64."""
+    def _constants_for(self, device: torch.device, dtype: torch.dtype) -> tuple[Tensor, ...]:
+        """Cached constants: lateral offsets (O,) m with 0 first, the range bounds (2, 2) m
+        ((x_low, y_low), (x_high, y_high)), the forward grid in range (G, 2) m and its cells
+        (G,) int64."""
         key = (device, dtype)
         if key not in self._constants:
             offsets = torch.tensor((0.0, *self.cfg.lateral_offsets), device=device, dtype=dtype)
+            (x0, x1), (y0, y1) = self.cfg.x_range, self.cfg.y_range
+            bounds = torch.tensor(((x0, y0), (x1, y1)), device=device, dtype=dtype)
             grid = forward_grid(self.cfg, device, dtype)
-            grid = grid[self._in_range(grid)]
-            self._constants[key] = offsets, grid, self._cell(grid)
+            grid = grid[self._in_range(grid, bounds)]
+            self._constants[key] = offsets, bounds, grid, self._cell(grid, bounds)
         return self._constants[key]
+
+    def _batch_grid(self, device: torch.device, dtype: torch.dtype, B: int) -> tuple[Tensor, Tensor]:
+        """Cached per batch size: the forward grid of every sample (B * G, 2) m and its
+        (sample, cell) keys (B, G) int64."""
+        key = (device, dtype, B)
+        if key not in self._batch_grids:
+            grid, cell = self._constants_for(device, dtype)[2:]
+            sample = torch.arange(B, device=device)[:, None]
+            self._batch_grids[key] = grid.repeat(B, 1), cell + self.cells_per_sample * sample
+        return self._batch_grids[key]
 
     def _lane_points(self, lines: Tensor, offsets: Tensor) -> tuple[Tensor, Tensor]:
         """Centerlines (L, P, 2) -> points along them shifted by each offset (O, L, S, 2) and
@@ -178,16 +192,16 @@ class TargetCandidateSampler:
         normal = torch.stack([-dirs[..., 1], dirs[..., 0]], dim=-1)  # left of the driving direction
         return dense + offsets[:, None, None, None] * normal, valid
 
-    def _cell(self, p: Tensor) -> Tensor:
-        """De-duplication cell (...,) int64 of points (..., 2) inside the range."""
-        low = p.new_tensor((self.cfg.x_range[0], self.cfg.y_range[0]))
-        ij = ((p - low) / self.cfg.dedup_resolution).floor().long()
+    def _cell(self, p: Tensor, bounds: Tensor) -> Tensor:
+        """De-duplication cell (...,) int64 of points (..., 2) inside the range (``bounds``
+        as in :meth:`_constants_for`)."""
+        ij = ((p - bounds[0]) / self.cfg.dedup_resolution).floor().long()
         return ij[..., 0] * self.cells_y + ij[..., 1]
 
-    def _in_range(self, p: Tensor) -> Tensor:
+    @staticmethod
+    def _in_range(p: Tensor, bounds: Tensor) -> Tensor:
         """(...,) bool: points (..., 2) inside x_range x y_range (edges included)."""
-        (x0, x1), (y0, y1) = self.cfg.x_range, self.cfg.y_range
-        return ((p >= p.new_tensor((x0, y0))) & (p <= p.new_tensor((x1, y1)))).all(dim=-1)
+        return ((p >= bounds[0]) & (p <= bounds[1])).all(dim=-1)
 
     @staticmethod
     def _pad(cand: Tensor, sample: Tensor, B: int) -> tuple[Tensor, Tensor]:

@@ -70,17 +70,17 @@ class TargetPlanner(PlannerBase):
         cand, cand_mask = self.sampler(scene["map_logits"], scene["map_points"])
         logits = self.target_head(cand, cand_mask, p, tokens, token_mask)
         predicted = logits.argmax(dim=-1)
-        index = predicted
+        target_point = conditioning = gather_points(cand, predicted)
         if self.training and self.teacher_forcing:
             gt_index = nearest_candidate(cand, cand_mask, batch["ego_future"][:, -1, :2])
-            index = gt_index.where(batch["ego_future_mask"][:, -1], predicted)
-        plan = self.completion(p, tokens, token_mask, gather_points(cand, index))
+            conditioning = gather_points(cand, gt_index.where(batch["ego_future_mask"][:, -1], predicted))
+        plan = self.completion(p, tokens, token_mask, conditioning)
         return {
             "plan": plan,
             "target_candidates": cand,
             "target_logits": logits,
             "target_mask": cand_mask,
-            "target_point": gather_points(cand, predicted),
+            "target_point": target_point,
         }
 
 
