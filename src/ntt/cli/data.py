@@ -13,16 +13,14 @@ import logging
 from pathlib import Path
 
 import hydra
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
-from ntt.data.sources import REPO_ROOT, SPLITS, dataset_dir, plain_config, split_plan
+from ntt.data.sources import SPLITS, dataset_dir, plain_config, split_plan
 from ntt.data.storage import DEFAULT_SHARD_SIZE, ensure_split
+from ntt.paths import conf_dir
 
 log = logging.getLogger(__name__)
-# The data tools need no torch / lightning: they register conf/paths' resolver themselves
-# instead of importing ntt.lit.config (which does the same for ntt-train), to start in ~1 s.
-CONF_DIR = str(REPO_ROOT / "conf")
-OmegaConf.register_new_resolver("ntt_repo_root", lambda: str(REPO_ROOT), replace=True)
+CONF_DIR = str(conf_dir())  # via ntt.paths (no torch / lightning import: the data tools start in ~1 s)
 
 
 def data_folder(cfg: DictConfig) -> Path:

@@ -26,10 +26,10 @@ from typing import Any
 import ntt
 from ntt.data.errors import DataError
 from ntt.data.scenario import Scenario
+from ntt.paths import REPO_ROOT
 
 SPLITS = ("train", "val", "test")
 SOURCES = ("procedural", "scenarionet")
-REPO_ROOT = Path(ntt.__file__).resolve().parents[2]
 
 
 @dataclass(frozen=True)

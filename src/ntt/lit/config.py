@@ -1,5 +1,5 @@
-"""The run config: where ``conf/`` is, the ``ntt_repo_root`` resolver, and the checks that stop a
-bad config before any training starts."""
+"""The run config: the checks that stop a bad config before any training starts (``conf_dir`` and
+the ``ntt_repo_root`` resolver live in :mod:`ntt.paths`)."""
 
 from __future__ import annotations
 
@@ -10,25 +10,11 @@ from typing import Any
 from hydra.utils import get_class
 from omegaconf import DictConfig, OmegaConf, open_dict
 
-import ntt
 from ntt.lit.objective import check_weights
+from ntt.paths import conf_dir  # noqa: F401  (re-exported: the CLIs and tests import it from here)
 
 log = logging.getLogger(__name__)
-REPO_ROOT = Path(ntt.__file__).resolve().parents[2]
 PLANNER_GROUPS = ("target", "plan")
-
-OmegaConf.register_new_resolver("ntt_repo_root", lambda: str(REPO_ROOT), replace=True)
-
-
-def conf_dir() -> Path:
-    """The repository's ``conf/`` (the package is installed editable from the repository)."""
-    path = REPO_ROOT / "conf"
-    if not (path / "train.yaml").is_file():
-        raise FileNotFoundError(
-            f"the Hydra configs are not at {path}: ntt must be installed editable from its repository "
-            "(pip install -e .), or pass --config-dir"
-        )
-    return path
 
 
 def plain(cfg: DictConfig) -> dict[str, Any]:
