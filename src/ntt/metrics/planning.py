@@ -16,6 +16,9 @@ Conventions (see NTT_METHOD.md section 7), with the 6 future key frames at 0.5 s
   agent boxes at the same future step by exact oriented-box intersection (separating axes).
   A step counts only when the ground-truth ego box does not collide at that step; the per-sample
   value is the fraction of colliding counted steps up to t; reported in percent.
+  ``PlanCollision(mode="vad")`` replaces the exact box test (``mode="box"``) by VAD's occupancy
+  grid (:mod:`ntt.metrics.collision_grid`: unrotated footprint shifted 0.5 m forward, 0.5 m
+  cells), for the plan and the ground-truth exclusion alike.
 """
 
 from __future__ import annotations
@@ -24,11 +27,13 @@ import torch
 from torch import Tensor
 from torchmetrics import Metric
 
+from ntt.metrics.collision_grid import VADGrid, grid_collisions
+
 HORIZONS_S = (1, 2, 3)
 STEPS_PER_SECOND = 2  # key frames at 0.5 s
 
 
-def _full_future(gt_mask: Tensor, where: Tensor | None) -> Tensor:
+def full_future(gt_mask: Tensor, where: Tensor | None) -> Tensor:
     """(B,) bool: samples with every future step valid (and selected by ``where``)."""
     keep = gt_mask.bool().all(dim=-1)
     return keep if where is None else keep & where.bool()
@@ -64,11 +69,22 @@ def boxes_intersect(a: Tensor, b: Tensor) -> Tensor:
     return ~separated.any(dim=-1)
 
 
+def _moves(plan: Tensor) -> Tensor:
+    """(B, T, 2) displacement of each waypoint of ``plan`` (B, T, 2) from the previous one (the
+    first from the origin)."""
+    return plan - torch.cat([torch.zeros_like(plan[:, :1]), plan[:, :-1]], dim=1)
+
+
+def waypoint_moves(plan: Tensor, min_step: float = 1e-2) -> Tensor:
+    """(B, T) bool: waypoint t of ``plan`` (B, T, 2) lies at least ``min_step`` m from the previous
+    one (the first from the origin), i.e. it has a heading of its own in :func:`plan_headings`."""
+    return _moves(plan).norm(dim=-1) >= min_step
+
+
 def plan_headings(plan: Tensor, min_step: float = 1e-2) -> Tensor:
     """Heading (B, T) of each waypoint of ``plan`` (B, T, 2): direction from the previous waypoint
     (the first from the origin); a move shorter than ``min_step`` m keeps the previous heading."""
-    prev = torch.cat([torch.zeros_like(plan[:, :1]), plan[:, :-1]], dim=1)
-    d = plan - prev
+    d = _moves(plan)
     raw = torch.atan2(d[..., 1], d[..., 0])
     moving = d.norm(dim=-1) >= min_step
     out = torch.zeros_like(raw)
@@ -116,7 +132,7 @@ class PlanL2(Metric):
         self.add_state("count", default=torch.zeros((), dtype=torch.float64), dist_reduce_fx="sum")
 
     def update(self, plan: Tensor, gt: Tensor, gt_mask: Tensor, where: Tensor | None = None) -> None:
-        keep = _full_future(gt_mask, where)
+        keep = full_future(gt_mask, where)
         err = (plan[keep, :, :2] - gt[keep, :, :2]).double().norm(dim=-1)  # (B', T)
         for i, h in enumerate(HORIZONS_S):
             k = h * STEPS_PER_SECOND
@@ -137,16 +153,30 @@ class PlanCollision(Metric):
 
     ``update(plan (B, 6, 2), gt (B, 6, 3), gt_mask (B, 6), agent_box (B, A, 5), agent_future
     (B, A, 6, 3), agent_future_mask (B, A, 6), agent_mask (B, A), where (B,) | None)``.
-    ``ego_length`` x ``ego_width`` default to the nuScenes ego box 4.084 m x 1.85 m.
+    ``ego_length`` x ``ego_width`` default to the nuScenes ego box 4.084 m x 1.85 m. ``mode``:
+    ``"box"`` exact oriented boxes (plan heading from :func:`plan_headings`, GT heading from
+    ``gt[..., 2]``), ``"vad"`` VAD's occupancy grid ``grid`` (default :class:`VADGrid`).
     """
 
     full_state_update = False
+    MODES = ("box", "vad")
 
-    def __init__(self, ego_length: float = 4.084, ego_width: float = 1.85, min_step: float = 1e-2, **kwargs):
+    def __init__(
+        self,
+        ego_length: float = 4.084,
+        ego_width: float = 1.85,
+        min_step: float = 1e-2,
+        mode: str = "box",
+        grid: VADGrid | None = None,
+        **kwargs,
+    ):
         super().__init__(**kwargs)
         if ego_length <= 0 or ego_width <= 0:
             raise ValueError(f"ego box must have positive size, got {ego_length} x {ego_width}")
+        if mode not in self.MODES:
+            raise ValueError(f"unknown collision mode {mode!r}; choose one of {self.MODES}")
         self.ego_length, self.ego_width, self.min_step = ego_length, ego_width, min_step
+        self.mode, self.grid = mode, grid or VADGrid()
         n = len(HORIZONS_S)
         self.add_state("sum_rate", default=torch.zeros(n, dtype=torch.float64), dist_reduce_fx="sum")
         self.add_state("count", default=torch.zeros(n, dtype=torch.float64), dist_reduce_fx="sum")
@@ -162,13 +192,17 @@ class PlanCollision(Metric):
         agent_mask: Tensor,
         where: Tensor | None = None,
     ) -> None:
-        keep = _full_future(gt_mask, where)
+        keep = full_future(gt_mask, where)
         valid = (agent_future_mask.bool() & agent_mask.bool()[..., None])[keep]
         box, fut = agent_box[keep], agent_future[keep]
         size = (self.ego_length, self.ego_width)
-        pl = plan[keep, :, :2]
-        plan_hit = ego_agent_collisions(pl, plan_headings(pl, self.min_step), box, fut, valid, *size)
-        gt_hit = ego_agent_collisions(gt[keep, :, :2], gt[keep, :, 2], box, fut, valid, *size)
+        pl, gl = plan[keep, :, :2], gt[keep, :, :2]
+        if self.mode == "vad":
+            plan_hit = grid_collisions(pl, box, fut, valid, *size, self.grid)
+            gt_hit = grid_collisions(gl, box, fut, valid, *size, self.grid)
+        else:
+            plan_hit = ego_agent_collisions(pl, plan_headings(pl, self.min_step), box, fut, valid, *size)
+            gt_hit = ego_agent_collisions(gl, gt[keep, :, 2], box, fut, valid, *size)
         counted = ~gt_hit
         for i, h in enumerate(HORIZONS_S):
             k = h * STEPS_PER_SECOND
