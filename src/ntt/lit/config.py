@@ -7,7 +7,7 @@ import logging
 from pathlib import Path
 from typing import Any
 
-from hydra.utils import get_class
+from hydra.utils import get_class, instantiate
 from omegaconf import DictConfig, OmegaConf, open_dict
 
 from ntt.lit.objective import check_weights
@@ -35,7 +35,8 @@ def data_nav_points(data_cfg: DictConfig) -> int:
 def check_config(cfg: DictConfig) -> None:
     """ValueError with a plain message for a config that must not start training: a negative or
     missing stage weight, a planner loss while the planner is off, a navigation-path length m that
-    differs between model and data, a missing ``init_from`` checkpoint."""
+    differs between model and data, training a planner without learnt parameters, a missing
+    ``init_from`` checkpoint."""
     weights = check_weights(cfg.stage.weights, f"stage={cfg.stage.name}: stage.weights")
     if not cfg.stage.run_planner and any(weights.get(g, 0.0) > 0 for g in PLANNER_GROUPS):
         raise ValueError(
@@ -48,10 +49,32 @@ def check_config(cfg: DictConfig) -> None:
             f"navigation path length mismatch: the model is configured for nav_points={cfg.nav_points} "
             f"but the data gives m={m_data} (data.sample.nav.num_points); make them equal"
         )
+    check_planner_trainable(cfg, weights)
     if cfg.init_from is not None and not Path(str(cfg.init_from)).is_file():
         raise ValueError(
             f"init_from: checkpoint not found: {cfg.init_from} (train stage 1 first, e.g. "
             "`ntt-train experiment=perception`, or pass init_from=null to start from scratch)"
+        )
+
+
+def check_planner_trainable(cfg: DictConfig, weights: dict[str, float]) -> None:
+    """ValueError when ``cfg.train`` would train, with planner losses on, a planner that has no
+    learnt parameters (the rule-based ``const_vel`` / ``nav_follow``): its losses could move
+    nothing of the planner. Such a planner is evaluated, not trained (``train=false``, or
+    :func:`ntt.evaluation.loading.load_module` with ``planner=<name>`` on a checkpoint)."""
+    planner_cfg = OmegaConf.select(cfg, "model.planner")
+    if not (cfg.get("train", True) and cfg.stage.run_planner and planner_cfg is not None):
+        return
+    if not any(weights.get(g, 0.0) > 0 for g in PLANNER_GROUPS):
+        return
+    planner = instantiate(planner_cfg, _convert_="all")
+    if next(planner.parameters(), None) is None:
+        raise ValueError(
+            f"model.planner {type(planner).__name__} has no learnt parameters: training it with the "
+            f"target / plan weights {[weights.get(g) for g in PLANNER_GROUPS]} > 0 trains nothing of "
+            "the planner. Evaluate it instead (train=false, or "
+            "ntt.evaluation.loading.load_module(<ckpt>, planner=<name>)), or set the target / plan "
+            "weights to 0"
         )
 
 

@@ -28,10 +28,26 @@ def constant_velocity_plan(
         num_steps: waypoints of the plan (default 6: 3 s).
         dt: time between plan waypoints (s, default 0.5).
     """
+    velocity = past_velocity(ego_history)  # (B, 2) m/s
+    return velocity[:, None, :] * plan_times(num_steps, dt, velocity)[None, :, None]
+
+
+def past_velocity(ego_history: Tensor) -> Tensor:
+    """The ego velocity (B, 2) (m/s, t0 ego frame) from the past only: the last history
+    displacement, t0 - 0.5 s -> t0, divided by the key-frame spacing ``ntt.frames.KEYFRAME_DT``.
+
+    Args:
+        ego_history: (B, 4, 3) x, y, yaw at t0 - 1.5 s .. t0 in the t0 ego frame (m, rad); only
+            the last two rows are read.
+    """
     if ego_history.ndim != 3 or ego_history.shape[1:] != (HISTORY_FRAMES, 3):
         raise ValueError(f"ego_history must be (B, {HISTORY_FRAMES}, 3), got {tuple(ego_history.shape)}")
+    return (ego_history[:, -1, :2] - ego_history[:, -2, :2]) / KEYFRAME_DT
+
+
+def plan_times(num_steps: int, dt: float, like: Tensor) -> Tensor:
+    """Times (num_steps,) of the plan waypoints, ``dt * k`` for k = 1 .. num_steps (s), with the
+    dtype and device of ``like``; ValueError unless num_steps >= 1 and dt > 0."""
     if num_steps < 1 or dt <= 0:
         raise ValueError(f"need num_steps >= 1 and dt > 0, got num_steps={num_steps}, dt={dt}")
-    velocity = (ego_history[:, -1, :2] - ego_history[:, -2, :2]) / KEYFRAME_DT  # (B, 2) m/s
-    times = dt * torch.arange(1, num_steps + 1, dtype=ego_history.dtype, device=ego_history.device)
-    return velocity[:, None, :] * times[None, :, None]
+    return dt * torch.arange(1, num_steps + 1, dtype=like.dtype, device=like.device)
