@@ -14,7 +14,7 @@ from lightning.pytorch import Trainer
 from test_train import TINY_DATA, TINY_MODEL
 from torch.utils.data import DataLoader
 
-from ntt.cli.eval import comparison_table, evaluate
+from ntt.cli.eval import evaluate
 from ntt.lit.config import conf_dir
 from ntt.lit.module import NTTLitModule
 from ntt.planning import constant_velocity_plan
@@ -90,19 +90,6 @@ def test_validation_reports_const_vel_with_the_same_metric(tmp_path):
     assert out["val/l2_avg"] != pytest.approx(out["val/const_vel/l2_avg"])  # the planner's own row
 
 
-def test_comparison_table_rows():
-    metrics = {
-        "test/l2_1s": 0.25,
-        "test/l2_avg": 0.5,
-        "test/const_vel/l2_1s": 0.75,
-        "test/const_vel/col_3s": 2.0,
-    }
-    lines = comparison_table(metrics, "test", "NTTPlanner").splitlines()
-    assert len(lines) == 4 and lines[0].startswith("| plan (test) | L2 1s")
-    assert lines[2] == "| NTTPlanner | 0.250 | - | - | 0.500 | - | - | - | - |"
-    assert lines[3] == "| const_vel | 0.750 | - | - | - | - | - | 2.000 | - |"
-
-
 def test_eval_prints_planner_and_const_vel_rows(tmp_path, capsys):
     module = _module(tmp_path)
     ckpt = tmp_path / "untrained.ckpt"
@@ -116,13 +103,19 @@ def test_eval_prints_planner_and_const_vel_rows(tmp_path, capsys):
                 f"ckpt_path={ckpt}",
                 f"paths.log_dir={tmp_path}",
                 f"paths.output_dir={tmp_path / 'eval'}",
+                "progress=false",
             ],
         )
     metrics = evaluate(ecfg)
     printed = capsys.readouterr().out
-    rows = {line.split("|")[1].strip(): line for line in printed.splitlines() if line.startswith("| ")}
-    assert f"| {metrics['test/l2_avg']:.3f} |" in rows["NTTPlanner"]
-    assert f"| {metrics['test/const_vel/l2_avg']:.3f} |" in rows["const_vel"]
+    rows: dict[str, str] = {}
+    for line in printed.split("all:", 1)[1].splitlines():  # the all-samples table comes first
+        if line.startswith("| "):
+            rows.setdefault(line.split("|")[1].strip(), line)
+    # comparison.md: one row per plan, cells "L2 1s | 2s | 3s | avg | ..." to 3 digits, same samples
+    assert rows["NTTPlanner"].split("|")[5].strip() == f"{metrics['test/all/l2_stp3_avg']:.3f}"
+    assert rows["const_vel"].split("|")[5].strip() == f"{metrics['test/const_vel/all/l2_stp3_avg']:.3f}"
+    assert metrics["test/all/n"] == metrics["test/const_vel/all/n"] > 0
     assert (tmp_path / "eval" / "comparison.md").read_text() in printed
 
 

@@ -5,6 +5,7 @@ multirun CLI. Sizes are tiny (2 + 1 + 1 scenarios of 8 s, D = 32, 1-2 batches) f
 from __future__ import annotations
 
 import csv
+import json
 import os
 import subprocess
 import sys
@@ -151,15 +152,20 @@ def test_e2e_from_perception_then_eval_reproduces_the_metrics(data_root, percept
                 f"ckpt_path={run_dir / 'checkpoints' / 'last.ckpt'}",
                 f"paths.output_dir={log_dir / 'eval'}",
                 "split=val",
-                "+trainer.limit_val_batches=1",
+                "limit_batches=1",
+                "progress=false",
             ],
         )
-    out = evaluate(ecfg)
-    assert out["val/l2_avg"] == pytest.approx(metrics["val/l2_avg"], rel=1e-5)
-    assert out["val/col_avg"] == pytest.approx(metrics["val/col_avg"], abs=1e-5)
-    assert "val/l2_avg" in (log_dir / "eval" / "metrics.md").read_text()
+    out = evaluate(ecfg)  # the EvalSuite (outside Lightning) agrees with the validation loop's metrics
+    assert out["val/all/l2_stp3_avg"] == pytest.approx(metrics["val/l2_avg"], rel=1e-5)
+    assert out["val/all/l2_uniad_3s"] == pytest.approx(metrics["val/l2_at_3s"], rel=1e-5)
+    assert out["val/all/col_box_avg"] == pytest.approx(metrics["val/col_avg"], abs=1e-5)
+    assert out["val/turning/l2_stp3_avg"] == pytest.approx(metrics["val/turn/l2_avg"], rel=1e-5, nan_ok=True)
+    assert out["val/const_vel/all/l2_stp3_avg"] == pytest.approx(metrics["val/const_vel/l2_avg"], rel=1e-5)
+    assert "L2 avg" in (log_dir / "eval" / "metrics.md").read_text()
+    assert json.loads((log_dir / "eval" / "metrics.json").read_text())["model"]["all/n"] > 0
     ecfg.split = "test"
-    assert "test/l2_avg" in evaluate(ecfg)
+    assert "test/all/map_map" in evaluate(ecfg)
 
 
 def _grads(module: NTTLitModule, batch) -> dict[str, bool]:

@@ -1,18 +1,21 @@
-"""``ntt-eval``: evaluate a checkpoint on the test split with the config saved in it.
+"""``ntt-eval``: evaluate a checkpoint with the full evaluation suite, on the config saved in it.
 
     ntt-eval ckpt_path=logs/train/quickstart_seed0/checkpoints/last.ckpt
-    ntt-eval ckpt_path=... split=val +overrides.data.batch_size=2
+    ntt-eval ckpt_path=... split=val planner=const_vel perturbation.lateral_m=2
 
-The checkpoint's config (its only hyperparameter; the same as ``config.yaml`` beside it) rebuilds
-the model and the data; the weights load strictly. The metrics table is printed and saved as
-``metrics.md`` / ``metrics.csv`` (L2, collision, loss; the loss sub-terms are printed by
-Lightning) in this run's directory (``logs/eval/<name>_seed<seed>``). Then the planner and the
-constant-velocity reference (``<split>/const_vel/...``, same metric, same samples) are printed
-side by side and saved as ``comparison.md``.
+The checkpoint's config (its only hyperparameter) rebuilds the model and the data; the weights
+load strictly (``planner=`` swaps in another planner: see :mod:`ntt.evaluation.loading`). The loop
+is :func:`ntt.evaluation.runner.evaluate`: every metric of :class:`~ntt.evaluation.suite.EvalSuite`
+on every subset, for the model and for the constant-velocity reference on the same samples.
+Written to this run's directory (``logs/eval/<name>_seed<seed>``): ``metrics.json`` (every value),
+``metrics.md`` (main metrics per subset), ``comparison.md`` (model vs const_vel) and one row of
+``metrics.csv`` per evaluation.
 """
 
 from __future__ import annotations
 
+import itertools
+import json
 import logging
 from pathlib import Path
 
@@ -20,61 +23,80 @@ import hydra
 import lightning.pytorch as pl
 from omegaconf import DictConfig, OmegaConf
 
-from ntt.lit.checkpoint import read_checkpoint
-from ntt.lit.config import conf_dir
-from ntt.lit.logging import append_results, is_table_metric
-from ntt.lit.module import BASELINE, NTTLitModule
+from ntt.evaluation.loading import load_module
+from ntt.evaluation.nav_perturb import NavPerturbation
+from ntt.evaluation.runner import MODEL
+from ntt.evaluation.runner import evaluate as run_suite
+from ntt.evaluation.suite import EvalSuite
+from ntt.evaluation.tables import Column, horizon_columns, markdown_table
+from ntt.lit.logging import append_results
+from ntt.paths import conf_dir
 
 log = logging.getLogger(__name__)
 SPLITS = ("val", "test")
-COMPARED = {  # metric key -> column of the side-by-side table (L2 average up to t, ST-P3 / VAD)
-    **{f"l2_{t}": f"L2 {t} (m)" for t in ("1s", "2s", "3s", "avg")},
-    **{f"col_{t}": f"col {t} (%)" for t in ("1s", "2s", "3s", "avg")},
-}
+MAIN = [*horizon_columns("l2_stp3", "L2", "m"), *horizon_columns("col_box", "col box", "%")]
+MAIN += [
+    Column("col_vad_avg", "col vad avg (%)"),
+    Column("l2_uniad_avg", "L2@t avg (m)"),
+    Column("n", "samples"),
+]
 
 
-def comparison_table(metrics: dict[str, float], split: str, planner: str) -> str:
-    """Markdown table: one row for ``planner`` (``<split>/<metric>``), one for the constant-velocity
-    reference (``<split>/const_vel/<metric>``); a metric absent from ``metrics`` shows as ``-``."""
-
-    def row(name: str, prefix: str) -> str:
-        cells = [f"{metrics[k]:.3f}" if (k := prefix + m) in metrics else "-" for m in COMPARED]
-        return f"| {name} | " + " | ".join(cells) + " |"
-
-    head = f"| plan ({split}) | " + " | ".join(COMPARED.values()) + " |"
-    rows = [row(planner, f"{split}/"), row(BASELINE, f"{split}/{BASELINE}/")]
-    return "\n".join([head, "|---" * (len(COMPARED) + 1) + "|", *rows]) + "\n"
+def planner_name(cfg: DictConfig, swapped: str | None) -> str:
+    return swapped or str(OmegaConf.select(cfg, "model.planner._target_", default="plan")).rsplit(".", 1)[-1]
 
 
 def evaluate(cfg: DictConfig) -> dict[str, float]:
-    """Load ``cfg.ckpt_path`` and its config, run the ``cfg.split`` loop, save and return the metrics."""
+    """Load ``cfg.ckpt_path``, run the suite on ``cfg.split``; save and return the metrics
+    ``<split>/<subset>/<metric>`` (the const_vel reference: ``<split>/const_vel/<subset>/<metric>``)."""
     if cfg.split not in SPLITS:
         raise ValueError(f"split must be one of {SPLITS}, got {cfg.split!r}")
-    ckpt = read_checkpoint(cfg.ckpt_path)
-    saved = ckpt.get("hyper_parameters", {}).get("config")
-    if not saved:
-        raise ValueError(f"{cfg.ckpt_path}: no saved config in the checkpoint (not written by ntt-train?)")
-    run_cfg = OmegaConf.merge(OmegaConf.create(saved), cfg.overrides)
     pl.seed_everything(int(cfg.seed), workers=True)
-    module = NTTLitModule.from_config(run_cfg)
-    module.load_state_dict(ckpt["state_dict"], strict=True)
-    datamodule = hydra.utils.instantiate(run_cfg.data)
-    trainer = pl.Trainer(
-        **OmegaConf.to_container(cfg.trainer, resolve=True), default_root_dir=cfg.paths.output_dir
+    module, run_cfg = load_module(
+        cfg.ckpt_path, planner=cfg.planner, overrides=OmegaConf.to_container(cfg.overrides)
     )
-    run = trainer.test if cfg.split == "test" else trainer.validate
-    results = run(module, datamodule=datamodule)[0]
-    metrics = {k: float(v) for k, v in sorted(results.items())}
+    datamodule = hydra.utils.instantiate(run_cfg.data)
+    datamodule.prepare_data()
+    datamodule.setup("test" if cfg.split == "test" else "validate")
+    loader = datamodule.test_dataloader() if cfg.split == "test" else datamodule.val_dataloader()
+    if cfg.limit_batches is not None:
+        loader = list(itertools.islice(loader, int(cfg.limit_batches)))
+    perturbation = NavPerturbation(**OmegaConf.to_container(cfg.perturbation))
+    suite = EvalSuite(**OmegaConf.to_container(cfg.suite))
+    result = run_suite(module, loader, suite, perturbation, device=cfg.device, progress=bool(cfg.progress))
+    log.info("%d samples in %.1f s (%.0f samples/s)", result.samples, result.seconds, result.samples_per_s)
+
     out_dir = Path(cfg.paths.output_dir)
-    table = {k: round(v, 6) for k, v in metrics.items() if is_table_metric(k)}
-    row = {"ckpt": str(cfg.ckpt_path), "split": cfg.split, **table}
-    append_results(out_dir, row, stem="metrics")  # one row per evaluation run into this directory
-    print((out_dir / "metrics.md").read_text())
-    planner = str(OmegaConf.select(run_cfg, "model.planner._target_", default="plan")).rsplit(".", 1)[-1]
-    comparison = comparison_table(metrics, cfg.split, planner)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    name = planner_name(run_cfg, cfg.planner)
+    (out_dir / "metrics.json").write_text(json.dumps(result.metrics, indent=1))
+    subsets = sorted({k.split("/", 1)[0] for k in result.metrics[MODEL]}, key=lambda s: (s != "all", s))
+    per_subset = {
+        s: [
+            {
+                f"all/{k.split('/', 1)[1]}": v
+                for k, v in result.metrics[MODEL].items()
+                if k.startswith(s + "/")
+            }
+        ]
+        for s in subsets
+    }
+    head = f"# {name} on {cfg.split} ({result.samples} samples; perturbation {perturbation.name})\n\n"
+    (out_dir / "metrics.md").write_text(head + markdown_table(per_subset, MAIN, first="subset"))
+    compared = {name: [result.metrics[MODEL]], "const_vel": [result.metrics["const_vel"]]}
+    comparison = "".join(
+        f"\n{subset}:\n\n" + markdown_table(compared, MAIN, subset=subset, digits=3)
+        for subset in ("all", "turning")
+    )
     (out_dir / "comparison.md").write_text(comparison)
+    flat = {f"{cfg.split}/{k}": v for k, v in result.metrics[MODEL].items()}
+    flat.update({f"{cfg.split}/const_vel/{k}": v for k, v in result.metrics["const_vel"].items()})
+    row = {"ckpt": str(cfg.ckpt_path), "planner": name, "split": cfg.split, "perturbation": perturbation.name}
+    row.update({k: round(v, 6) for k, v in flat.items() if k.split("/", 1)[1].startswith("all/")})
+    append_results(out_dir, row, stem="metrics")
+    print((out_dir / "metrics.md").read_text())
     print(comparison)
-    return metrics
+    return flat
 
 
 @hydra.main(config_path=str(conf_dir()), config_name="eval", version_base="1.3")

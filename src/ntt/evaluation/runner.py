@@ -1,0 +1,96 @@
+"""The evaluation loop: a model (or rule-based planner) over a data loader into an EvalSuite.
+
+Outside Lightning on purpose: the same loop serves ``ntt-eval``, the navigation-robustness sweep,
+``ntt-viz`` and ``scripts/reproduce_paper.py``, and it is a plain ``torch.inference_mode`` pass
+(no trainer start-up per evaluation). The model sees the batch's navigation path, perturbed when a
+:class:`~ntt.evaluation.nav_perturb.NavPerturbation` is given; the heading metric is always
+judged against the CLEAN path. Besides the model, each evaluation scores the reference plans
+(``const_vel``: :func:`ntt.planning.constant_velocity_plan`) on the same samples.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass
+
+import torch
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+from torch import Tensor, nn
+
+from ntt.data.dataset import raster_to_float
+from ntt.evaluation.nav_perturb import NavPerturbation, perturb_nav_path
+from ntt.evaluation.suite import EvalSuite
+from ntt.planning import constant_velocity_plan
+
+MODEL = "model"  # result key of the evaluated model
+REFERENCE_PLANS: dict[str, Callable[[Mapping[str, Tensor]], Tensor]] = {
+    "const_vel": lambda batch: constant_velocity_plan(batch["ego_history"]),  # reads the ego's past only
+}
+
+
+@dataclass
+class EvalResult:
+    """Metrics (``<subset>/<metric>``) of the model and of each reference plan, plus the cost."""
+
+    metrics: dict[str, dict[str, float]]  # MODEL / reference name -> metrics
+    samples: int  # samples evaluated
+    seconds: float  # wall time of the loop (loading + model + metrics)
+
+    @property
+    def samples_per_s(self) -> float:
+        return self.samples / self.seconds if self.seconds > 0 else float("nan")
+
+
+def _to(batch: dict[str, Tensor], device: torch.device) -> dict[str, Tensor]:
+    return {k: v.to(device, non_blocking=True) if isinstance(v, Tensor) else v for k, v in batch.items()}
+
+
+@torch.inference_mode()
+def evaluate(
+    module: nn.Module,
+    loader: Iterable[dict[str, Tensor]],
+    suite: EvalSuite,
+    perturbation: NavPerturbation | None = None,
+    references: Iterable[str] = ("const_vel",),
+    device: str | torch.device = "cpu",
+    progress: bool = True,
+    description: str = "eval",
+    reset: bool = True,
+) -> EvalResult:
+    """Run ``module`` (``forward(batch) -> outputs``, e.g. an NTTLitModule) over ``loader``.
+
+    ``suite`` is reset first (``reset=False`` accumulates over several calls, e.g. the folds of a
+    cross-validation, each with its own model; reference suites are per call) and receives every
+    batch; each reference plan gets a planning-only copy of it (``suite.planning_only()``: no
+    perception or target metrics) fed with the reference plan alone. Batches may carry
+    ``raster`` as uint8 (the data module's loaders do).
+    """
+    device = torch.device(device)
+    module = module.to(device).eval()
+    unknown = sorted(set(references) - set(REFERENCE_PLANS))
+    if unknown:
+        raise ValueError(f"unknown reference plans {unknown}; choose from {sorted(REFERENCE_PLANS)}")
+    suites = {MODEL: suite, **{name: suite.planning_only() for name in references}}
+    for name, s in suites.items():
+        if reset or name != MODEL:
+            s.reset()
+        s.to(device)
+    total = len(loader) if hasattr(loader, "__len__") else None
+    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
+    samples, start = 0, time.perf_counter()
+    with Progress(*columns, disable=not progress) as bar:
+        task = bar.add_task(description, total=total)
+        for batch in loader:
+            batch = raster_to_float(_to(batch, device))
+            clean = batch["nav_path"]
+            if perturbation is not None and not perturbation.is_identity:
+                batch = {**batch, "nav_path": perturb_nav_path(clean, batch["meta"], perturbation)}
+            outputs = module(batch)
+            suite.update(outputs, batch, reference_nav=clean)
+            for name in references:
+                suites[name].update({"plan": REFERENCE_PLANS[name](batch)}, batch, reference_nav=clean)
+            samples += int(batch["ego_future"].shape[0])
+            bar.advance(task)
+    seconds = time.perf_counter() - start
+    return EvalResult({name: s.compute() for name, s in suites.items()}, samples, seconds)

@@ -1,0 +1,76 @@
+"""The evaluation loop: the same checkpoint gives the same metrics with 0 / 1 / 2 loader workers and
+any batch size; a navigation perturbation reaches the model but not the heading reference."""
+
+from __future__ import annotations
+
+import math
+
+import hydra
+import pytest
+import torch
+from test_train import compose_train
+
+from ntt.evaluation.nav_perturb import NavPerturbation
+from ntt.evaluation.runner import MODEL, evaluate
+from ntt.evaluation.suite import EvalSuite
+from ntt.lit.module import NTTLitModule
+
+
+@pytest.fixture(scope="module")
+def setup(tmp_path_factory):
+    data_root, log_dir = tmp_path_factory.mktemp("data"), tmp_path_factory.mktemp("logs")
+    cfg = compose_train(data_root, log_dir, "stage=e2e", "data.num_test=2")
+    torch.manual_seed(0)
+    module = NTTLitModule.from_config(cfg).eval()
+    dm = hydra.utils.instantiate(cfg.data)
+    dm.prepare_data()
+    dm.setup("test")
+    return cfg, module, dm
+
+
+def _loader(cfg, batch_size: int, workers: int):
+    dm = hydra.utils.instantiate(cfg.data, batch_size=batch_size, num_workers=workers)
+    dm.setup("test")
+    return dm.test_dataloader()
+
+
+def _same(a: dict[str, float], b: dict[str, float]) -> list[str]:
+    """Keys whose values differ (NaN == NaN; 1e-5 relative for float summation order)."""
+    assert a.keys() == b.keys()
+    return [
+        k
+        for k in a
+        if not (math.isnan(a[k]) and math.isnan(b[k])) and a[k] != pytest.approx(b[k], rel=1e-5, abs=1e-6)
+    ]
+
+
+def test_metrics_do_not_depend_on_workers_or_batch_size(setup):
+    cfg, module, dm = setup
+    ref = evaluate(module, _loader(cfg, 4, 0), EvalSuite(), progress=False)
+    assert ref.samples == len(dm.datasets["test"]) and ref.metrics[MODEL]["all/n"] > 0
+    for batch_size, workers in ((4, 1), (4, 2), (1, 0), (3, 2)):
+        other = evaluate(module, _loader(cfg, batch_size, workers), EvalSuite(), progress=False)
+        for name in ref.metrics:
+            assert not _same(ref.metrics[name], other.metrics[name]), (batch_size, workers, name)
+
+
+def test_a_perturbed_path_changes_the_plan_of_a_path_planner(setup):
+    cfg, module, _ = setup
+    clean = evaluate(module, _loader(cfg, 4, 0), EvalSuite(perception=False), progress=False).metrics[MODEL]
+    wrong = evaluate(
+        module,
+        _loader(cfg, 4, 0),
+        EvalSuite(perception=False),
+        NavPerturbation(lateral_m=10.0),
+        progress=False,
+    ).metrics[MODEL]
+    assert clean["all/n"] == wrong["all/n"]
+    assert clean["all/l2_stp3_avg"] != wrong["all/l2_stp3_avg"]  # ntt reads the path
+    # the const_vel reference never reads the path: identical with and without the error
+    cv = [
+        evaluate(module, _loader(cfg, 4, 0), EvalSuite(perception=False), p, progress=False).metrics[
+            "const_vel"
+        ]
+        for p in (None, NavPerturbation(lateral_m=10.0))
+    ]
+    assert not _same(*cv)
