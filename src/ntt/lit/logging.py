@@ -12,80 +12,21 @@ from typing import Any
 
 import lightning.pytorch as pl
 import matplotlib
-import numpy as np
-import torch
 from lightning.pytorch.loggers import TensorBoardLogger, WandbLogger
 from torch import Tensor
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-MAP_COLOURS = ("tab:orange", "tab:red", "tab:purple", "tab:gray")  # divider, boundary, crossing, centerline
-
-
-def _box_outline(box: np.ndarray) -> np.ndarray:
-    """Closed outline (5, 2) of an (x, y, length, width, yaw) box."""
-    x, y, length, width, yaw = box
-    c, s = np.cos(yaw), np.sin(yaw)
-    local = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1], [1, 1]]) * [length / 2, width / 2]
-    return local @ np.array([[c, s], [-s, c]]) + [x, y]
-
-
-def _plot(ax, xy: np.ndarray, *args, **kwargs) -> None:
-    """Plot ego-frame points (N, 2) with x forward pointing up and y left pointing left."""
-    ax.plot(xy[:, 1], xy[:, 0], *args, **kwargs)
+from ntt.viz.draw import figure_to_array  # noqa: E402, F401  (re-exported)
+from ntt.viz.figures import plan_figure  # noqa: E402
 
 
 def draw_bev(batch: Mapping[str, Tensor], outputs: Mapping[str, Tensor], i: int, score: float = 0.5):
-    """Matplotlib figure of sample ``i``: GT map (solid) and decoded map (dashed, class score >=
-    ``score``), GT agents (grey) and decoded agents (red), the navigation path, the GT plan, the
-    plan and the target candidates coloured by probability (target point starred)."""
-    b = {k: v[i].detach().float().cpu().numpy() for k, v in batch.items() if torch.is_tensor(v)}
-    o = {k: v[i].detach().float().cpu().numpy() for k, v in outputs.items() if torch.is_tensor(v)}
-    fig, ax = plt.subplots(figsize=(4, 7), dpi=80)
-    for pts, cls, ok in zip(b["map_points"], b["map_class"], b["map_mask"], strict=True):
-        if ok:
-            _plot(ax, pts, color=MAP_COLOURS[int(cls)], lw=1.5, alpha=0.6)
-    if "map_logits" in o:
-        probs = torch.from_numpy(o["map_logits"]).softmax(-1)[:, :-1].numpy()
-        for pts, p in zip(o["map_points"], probs, strict=True):
-            if p.max() >= score:
-                _plot(ax, pts, "--", color=MAP_COLOURS[int(p.argmax())], lw=1.0)
-    for box, ok in zip(b["agent_box"], b["agent_mask"], strict=True):
-        if ok:
-            _plot(ax, _box_outline(box), color="0.4", lw=1.0)
-    if "agent_logits" in o:
-        probs = torch.from_numpy(o["agent_logits"]).softmax(-1)[:, :-1].numpy()
-        for box, p in zip(o["agent_box"], probs, strict=True):
-            if p.max() >= score:
-                _plot(ax, _box_outline(box), color="tab:red", lw=0.8)
-    _plot(ax, b["nav_path"], ":", color="k", lw=1.0, label="navigation path")
-    _plot(ax, _box_outline(np.array([0, 0, *b["ego_size"], 0])), color="tab:blue", lw=1.5)
-    _plot(ax, np.concatenate([[[0, 0]], b["ego_future"][:, :2]]), "o-", color="tab:green", ms=3, label="GT")
-    if "target_candidates" in o:
-        logits = np.where(o["target_mask"] > 0, o["target_logits"], -np.inf)
-        prob = np.exp(logits - logits.max())
-        prob /= prob.sum()
-        c = o["target_candidates"]
-        sc = ax.scatter(c[:, 1], c[:, 0], c=prob, s=6, cmap="viridis", vmin=0.0)
-        fig.colorbar(sc, ax=ax, fraction=0.04, label="target probability")
-        ax.scatter(o["target_point"][1], o["target_point"][0], marker="*", s=120, color="tab:pink", zorder=5)
-    if "plan" in o:
-        _plot(ax, np.concatenate([[[0, 0]], o["plan"]]), "o-", color="tab:blue", ms=3, label="plan")
-    ax.set_xlim(15, -15)
-    ax.set_ylim(-30, 30)
-    ax.set_aspect("equal")
-    ax.legend(loc="lower left", fontsize=6)
-    fig.tight_layout()
-    return fig
-
-
-def figure_to_array(fig) -> np.ndarray:
-    """RGB uint8 (H, W, 3) of a matplotlib figure (closes it)."""
-    fig.canvas.draw()
-    arr = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
-    plt.close(fig)
-    return arr
+    """Matplotlib figure of sample ``i`` (the evaluation picture :func:`ntt.viz.figures.plan_figure`:
+    GT and decoded map, GT and decoded agents with their modes, navigation path, GT future, target
+    candidates and target point, the plan coloured along time; decoded elements above ``score``)."""
+    return plan_figure(batch, outputs, i, title="val", score=score)
 
 
 class BEVPictures(pl.Callback):

@@ -14,21 +14,25 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
-from matplotlib.patches import Polygon
 
 from ntt.data.scenario import AGENT_CLASSES
 from ntt.data.stats import COMMANDS
-from ntt.frames import BEV_X_RANGE, BEV_Y_RANGE
+from ntt.viz.draw import (  # noqa: F401  (MAP_STYLE, AGENT_COLOURS, box_corners re-exported)
+    AGENT_COLOURS,
+    EGO_COLOUR,
+    GT_FUTURE_COLOUR,
+    MAP_STYLE,
+    NAV_COLOUR,
+    PICTURE_EXTENT,
+    box_corners,
+    draw_box,
+    draw_map,
+    new_figure,
+    plot_path,
+    setup_bev_axes,
+)
 
-MAP_STYLE = {  # map_class -> (name, colour, line style)
-    0: ("divider", "#e69f00", "-"),
-    1: ("boundary", "#d62728", "-"),
-    2: ("crossing", "#2ca02c", "-"),
-    3: ("centerline", "#1f77b4", "--"),
-}
-AGENT_COLOURS = ("#1f4e9c", "#9467bd", "#17becf", "#7f7f7f")  # by AGENT_CLASSES index
 OCCUPANCY_TINTS = np.array([[0.70, 0.80, 0.95], [0.50, 0.65, 0.90], [0.30, 0.45, 0.80], [0.10, 0.20, 0.60]])
 
 
@@ -37,16 +41,12 @@ def render_sample(sample: dict, path: str | Path, title: str | None = None, dpi:
     ``agent_mask`` where present) to the PNG ``path``; returns the path. ``title`` is put before
     the default title (scenario, step, speed, command)."""
     s = {k: np.asarray(v.detach().cpu() if hasattr(v, "detach") else v) for k, v in sample.items()}
-    fig = Figure(figsize=(4.8, 8.6))  # no pyplot: Agg canvas, no global state, no backend switch
+    fig = new_figure(figsize=(4.8, 8.6))
     ax = fig.subplots()
     if "raster" in s:
-        ax.imshow(
-            raster_rgb(s["raster"]), extent=(-BEV_Y_RANGE[1], -BEV_Y_RANGE[0], *BEV_X_RANGE), origin="upper"
-        )
+        ax.imshow(raster_rgb(s["raster"]), extent=PICTURE_EXTENT, origin="upper")
     keep_map = s.get("map_mask", np.ones(len(s["map_class"]), bool))
-    for pts, cls in zip(s["map_points"][keep_map], s["map_class"][keep_map], strict=True):
-        _, colour, style = MAP_STYLE[int(cls)]
-        ax.plot(-pts[:, 1], pts[:, 0], style, color=colour, lw=1.3, alpha=0.9)
+    draw_map(ax, s["map_points"][keep_map], s["map_class"][keep_map], lw=1.3, alpha=0.9)
     keep = s.get("agent_mask", np.ones(len(s["agent_class"]), bool))
     for box, cls, fut, fmask in zip(
         s["agent_box"][keep],
@@ -56,23 +56,16 @@ def render_sample(sample: dict, path: str | Path, title: str | None = None, dpi:
         strict=True,
     ):
         colour = AGENT_COLOURS[int(cls)]
-        ax.add_patch(Polygon(_plot(box_corners(box)), closed=True, fc=colour, ec="black", lw=0.5, alpha=0.75))
-        f = fut[fmask.astype(bool)]
-        ax.plot(-f[:, 1], f[:, 0], ".-", color=colour, ms=2.5, lw=0.8)
-    ego_box = np.array([0.0, 0.0, *s["ego_size"], 0.0])
-    ax.add_patch(Polygon(_plot(box_corners(ego_box)), closed=True, fc="#2ca02c", ec="black", lw=0.8))
-    hist = s["ego_history"]
-    ax.plot(-hist[:, 1], hist[:, 0], "o-", color="0.35", ms=3, lw=1.2)
-    fut = s["ego_future"][s["ego_future_mask"].astype(bool)]
-    ax.plot(-fut[:, 1], fut[:, 0], "o-", color="#00a000", ms=3.5, lw=1.8)
-    nav = s["nav_path"]
-    ax.plot(-nav[:, 1], nav[:, 0], "-", color="#e377c2", lw=1.2)
-    ax.plot(-nav[:, 1], nav[:, 0], "o", color="#e377c2", ms=3, mfc="none")
-    ax.set_xlim(-BEV_Y_RANGE[1], -BEV_Y_RANGE[0])
-    ax.set_ylim(*BEV_X_RANGE)
-    ax.set_aspect("equal")
-    ax.set_xlabel("-y (m, left of the ego on the left)")
-    ax.set_ylabel("x (m, forward)")
+        draw_box(ax, box, fc=colour, ec="black", lw=0.5, alpha=0.75)
+        plot_path(ax, fut[fmask.astype(bool)], ".-", color=colour, ms=2.5, lw=0.8)
+    draw_box(ax, np.array([0.0, 0.0, *s["ego_size"], 0.0]), fc=EGO_COLOUR, ec="black", lw=0.8)
+    plot_path(ax, s["ego_history"], "o-", color="0.35", ms=3, lw=1.2)
+    plot_path(
+        ax, s["ego_future"][s["ego_future_mask"].astype(bool)], "o-", color=GT_FUTURE_COLOUR, ms=3.5, lw=1.8
+    )
+    plot_path(ax, s["nav_path"], "-", color=NAV_COLOUR, lw=1.2)
+    plot_path(ax, s["nav_path"], "o", color=NAV_COLOUR, ms=3, mfc="none")
+    setup_bev_axes(ax)
     ax.set_title(" | ".join(p for p in (title, _default_title(s)) if p), fontsize=7)
     fig.legend(handles=_legend(), loc="lower center", ncol=4, fontsize=6, frameon=False)
     fig.tight_layout(rect=(0, 0.08, 1, 1))
@@ -98,19 +91,6 @@ def raster_rgb(raster: np.ndarray) -> np.ndarray:
     return img
 
 
-def box_corners(box: np.ndarray) -> np.ndarray:
-    """Corners (4, 2) in the ego frame of a box (x, y, length, width, yaw)."""
-    x, y, length, width, yaw = (float(v) for v in box[:5])
-    local = np.array([[1, 1], [1, -1], [-1, -1], [-1, 1]]) * [length / 2, width / 2]
-    c, s = np.cos(yaw), np.sin(yaw)
-    return local @ np.array([[c, s], [-s, c]]) + [x, y]
-
-
-def _plot(xy: np.ndarray) -> np.ndarray:
-    """Ego-frame points (N, 2) -> picture coordinates (-y, x)."""
-    return np.stack([-xy[:, 1], xy[:, 0]], axis=-1)
-
-
 def _default_title(s: dict) -> str:
     parts = []
     if "meta" in s:
@@ -131,7 +111,7 @@ def _legend() -> list[Line2D]:
     ]
     handles += [
         Line2D([], [], color="0.35", marker="o", label="ego past"),
-        Line2D([], [], color="#00a000", marker="o", label="ego future (GT)"),
-        Line2D([], [], color="#e377c2", marker="o", mfc="none", label="navigation path"),
+        Line2D([], [], color=GT_FUTURE_COLOUR, marker="o", label="ego future (GT)"),
+        Line2D([], [], color=NAV_COLOUR, marker="o", mfc="none", label="navigation path"),
     ]
     return handles
