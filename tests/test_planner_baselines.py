@@ -48,7 +48,7 @@ def test_nav_follow_straight_path():
     # path y = 1 from x = -1 at 5 m spacing; the ego origin projects at arc length 1 (x = 0);
     # speed |(1.5, 2)| / 0.5 s = 5 m/s (the direction of the past motion does not matter)
     path = torch.stack([torch.arange(11.0) * 5 - 1, torch.ones(11)], -1)[None]
-    plan = nav_follow_plan(path, history((1.5, 2.0)))
+    plan = nav_follow_plan(path, history((1.5, 2.0)), keep_offset=False)
     expected = torch.stack([2.5 * torch.arange(1.0, 7.0), torch.ones(6)], -1)  # s = 1 + 2.5 k
     torch.testing.assert_close(plan[0], expected)
 
@@ -57,18 +57,34 @@ def test_nav_follow_l_path_corner_and_extrapolation():
     # 10 m along y = -1, then a left corner at (8, -1) and 10 m up; the ego projects at (0, -1),
     # arc length 2; speed 8 m/s: s = 2 + 4 k = 6, 10, 14, 18, 22, 26 (path length 20)
     path = torch.tensor([[[-2.0, -1.0], [3.0, -1.0], [8.0, -1.0], [8.0, 4.0], [8.0, 9.0]]])
-    plan = nav_follow_plan(path, history((4.0, 0.0)))
+    plan = nav_follow_plan(path, history((4.0, 0.0)), keep_offset=False)
     expected = [[4, -1], [8, -1], [8, 3], [8, 7], [8, 11], [8, 15]]  # 11, 15: past the end, straight on
     torch.testing.assert_close(plan[0], torch.tensor(expected, dtype=torch.float32))
     # vectorised: one batch gives each sample's own plan
     straight = torch.stack([torch.arange(5.0) * 5 - 1, torch.ones(5)], -1)[None]
-    both = nav_follow_plan(torch.cat([path, straight]), torch.cat([history((4.0, 0.0)), history((0.0, 2.5))]))
+    both = nav_follow_plan(
+        torch.cat([path, straight]), torch.cat([history((4.0, 0.0)), history((0.0, 2.5))]), keep_offset=False
+    )
     torch.testing.assert_close(both[0], plan[0])
-    torch.testing.assert_close(both[1], nav_follow_plan(straight, history((0.0, 2.5)))[0])
+    torch.testing.assert_close(both[1], nav_follow_plan(straight, history((0.0, 2.5)), keep_offset=False)[0])
     # standing still: every waypoint at the projection of the ego
     torch.testing.assert_close(
-        nav_follow_plan(path, torch.zeros(1, 4, 3))[0], torch.tensor([[0.0, -1.0]] * 6)
+        nav_follow_plan(path, torch.zeros(1, 4, 3), keep_offset=False)[0], torch.tensor([[0.0, -1.0]] * 6)
     )
+
+
+def test_nav_follow_keeps_the_lateral_offset_along_the_path_shape():
+    # straight path y = 1: the ego (1 m right of it) drives parallel at y = 0
+    path = torch.stack([torch.arange(11.0) * 5 - 1, torch.ones(11)], -1)[None]
+    plan = nav_follow_plan(path, history((1.5, 2.0)))
+    torch.testing.assert_close(plan[0], torch.stack([2.5 * torch.arange(1.0, 7.0), torch.zeros(6)], -1))
+    # the L path y = -1 then up x = 8: the ego is 1 m left of it (d = +1), so it turns 1 m inside:
+    # s = 6 -> (4, 0); s = 10 at the corner, normal (-1, 1)/sqrt2; then x = 8 - 1 = 7 going up
+    path = torch.tensor([[[-2.0, -1.0], [3.0, -1.0], [8.0, -1.0], [8.0, 4.0], [8.0, 9.0]]])
+    plan = nav_follow_plan(path, history((4.0, 0.0)))
+    r = 0.5**0.5
+    expected = [[4, 0], [8 - r, -1 + r], [7, 3], [7, 7], [7, 11], [7, 15]]
+    torch.testing.assert_close(plan[0], torch.tensor(expected, dtype=torch.float32))
 
 
 def test_nav_follow_planner_reads_the_path_and_ignores_the_scene():
