@@ -13,6 +13,7 @@ defaults:                       # composition order (later entries override earl
   - hydra: default              # deterministic run / sweep directories (conf/hydra)
   - _self_                      # the keys below; the groups after it may override them
   - optional experiment: null   # a preset reproducing one row of the paper's tables (conf/experiment)
+  - optional budget: null       # a training budget (data size, epochs, lr) over an experiment (conf/budget)
   - optional debug: null        # fast_dev_run / tiny-limits presets (conf/debug)
 
 task_name: train                # first level of the run directory: ${paths.log_dir}/${task_name}/...

@@ -18,7 +18,7 @@ EXPERIMENTS = sorted(p.stem for p in (CONF / "experiment").glob("*.yaml"))
 KEY = re.compile(r"^\s*(- )?[\w/@.\-]+:(\s|$)")
 # the training tree (conf/data and the model sub-groups belong to the data / model code)
 TRAINING_TREE = ("train.yaml", "eval.yaml", "model/default.yaml", "stage", "loss", "trainer", "logger")
-TRAINING_TREE += ("callbacks", "paths", "experiment", "debug", "hydra")
+TRAINING_TREE += ("callbacks", "paths", "experiment", "debug", "hydra", "budget")
 
 
 def compose_train(*overrides: str, tmp: Path | None = None):
@@ -49,6 +49,14 @@ def test_every_experiment_composes_and_resolves(experiment):
         assert not values["stage"]["run_planner"]
     else:
         assert values["stage"]["weights"]["plan"] == 1.0 and values["stage"]["run_planner"]
+
+
+@pytest.mark.parametrize("budget", sorted(p.stem for p in (CONF / "budget").glob("*.yaml")))
+@pytest.mark.parametrize("experiment", ["perception", "table1_ntt"])
+def test_every_budget_sets_each_stage_its_own_epochs(budget, experiment):
+    cfg = plain(compose_train(f"experiment={experiment}", f"budget={budget}"))
+    assert cfg["trainer"]["max_epochs"] == cfg["budget_epochs"][cfg["stage"]["name"]]
+    assert cfg["name"] == experiment  # a budget changes the size of a run, not which paper row it is
 
 
 @pytest.mark.parametrize(
