@@ -38,7 +38,7 @@ from hydra import compose, initialize_config_dir
 
 from ntt.evaluation.loading import load_module
 from ntt.evaluation.robustness import METRICS, perturbation_grid, plot_robustness, robustness_table
-from ntt.evaluation.runner import MODEL, evaluate
+from ntt.evaluation.runner import MODEL, evaluate, evaluate_perturbations
 from ntt.evaluation.suite import EvalSuite
 from ntt.evaluation.tables import (
     Column,
@@ -64,6 +64,7 @@ EXPERIMENTS = {  # learned planner -> its paper-row experiment (conf/experiment)
 }
 RULE_BASED = ("const_vel", "nav_follow")
 ROBUSTNESS = ("ntt", "target_cmd", "vad", "nav_follow")
+ROBUSTNESS_SUBSETS = ("all", "turning")  # the sweep reports these (fewer subsets: a faster sweep)
 REAL_SCENES = ("scene-0061.pkl", "scene-0103.pkl")
 L2 = horizon_columns("l2_stp3", "L2", "m")
 COL_VAD = horizon_columns("col_vad", "col", "%")
@@ -129,16 +130,18 @@ def data_module(overrides: list[str]):
     return dm
 
 
-def cached_eval(path: Path, fn) -> dict:
-    """The metrics JSON at ``path``, computed by ``fn()`` (-> EvalResult) when absent."""
-    if path.is_file():
-        return json.loads(path.read_text())
-    result = fn()
+def save_eval(path: Path, result) -> dict:
+    """Write an EvalResult's metrics (model, const_vel) and cost as JSON at ``path``."""
     out = {"metrics": result.metrics[MODEL], "const_vel": result.metrics.get("const_vel", {})}
     out.update(samples=result.samples, seconds=result.seconds)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(out, indent=1))
     return out
+
+
+def cached_eval(path: Path, fn) -> dict:
+    """The metrics JSON at ``path``, computed by ``fn()`` (-> EvalResult) when absent."""
+    return json.loads(path.read_text()) if path.is_file() else save_eval(path, fn())
 
 
 def main() -> None:
@@ -244,29 +247,28 @@ def main() -> None:
     robust = []
     if not args.no_robustness:
         t0 = time.perf_counter()
+        grid = perturbation_grid()
         for planner in ROBUSTNESS:
             for seed in (None,) if planner in RULE_BASED else seeds:
-                ckpt = models[(planner, seed)]
-                swap = planner if planner in RULE_BASED else None
-                module = None
-                for p in perturbation_grid():
-                    path = raw / "robustness" / f"{planner}_seed{seed}_{p.name}.json"
-                    if module is None and not path.is_file():
-                        module = load_module(ckpt, planner=swap)[0]
-                    res = cached_eval(
-                        path,
-                        lambda p=p, m=module, who=planner: evaluate(
-                            m,
-                            test_dm.test_dataloader(),
-                            EvalSuite(perception=False),
-                            perturbation=p,
-                            references=(),
-                            description=f"{who} {p.name}",
-                        ),
+                paths = [raw / "robustness" / f"{planner}_seed{seed}_{p.name}.json" for p in grid]
+                if not all(
+                    path.is_file() for path in paths
+                ):  # one pass: the scene once, the planner per error
+                    module = load_module(
+                        models[(planner, seed)], planner=planner if planner in RULE_BASED else None
+                    )[0]
+                    results = evaluate_perturbations(
+                        module,
+                        test_dm.test_dataloader(),
+                        [(p, EvalSuite(perception=False, subsets=ROBUSTNESS_SUBSETS)) for p in grid],
+                        references=(),
+                        description=f"robustness {planner} seed {seed}",
                     )
-                    robust.append(
-                        {"planner": planner, "seed": seed, "perturbation": p, "metrics": res["metrics"]}
-                    )
+                    for path, res in zip(paths, results, strict=True):
+                        save_eval(path, res)
+                for p, path in zip(grid, paths, strict=True):
+                    metrics = json.loads(path.read_text())["metrics"]
+                    robust.append({"planner": planner, "seed": seed, "perturbation": p, "metrics": metrics})
         plot_robustness(robust, out / "nav_robustness.png")
         text = [
             "# Navigation robustness (test split, held-out towns)\n",

@@ -11,7 +11,7 @@ import torch
 from test_train import compose_train
 
 from ntt.evaluation.nav_perturb import NavPerturbation
-from ntt.evaluation.runner import MODEL, evaluate
+from ntt.evaluation.runner import MODEL, evaluate, evaluate_perturbations
 from ntt.evaluation.suite import EvalSuite
 from ntt.lit.module import NTTLitModule
 
@@ -74,3 +74,21 @@ def test_a_perturbed_path_changes_the_plan_of_a_path_planner(setup):
         for p in (None, NavPerturbation(lateral_m=10.0))
     ]
     assert not _same(*cv)
+
+
+def test_one_pass_over_perturbations_equals_separate_passes(setup):
+    cfg, module, _ = setup
+    grid = [
+        None,
+        NavPerturbation(lateral_m=5.0),
+        NavPerturbation(wrong_turn=True),
+        NavPerturbation(drop_points=3),
+    ]
+    joint = evaluate_perturbations(
+        module, _loader(cfg, 3, 0), [(p, EvalSuite(perception=False)) for p in grid], progress=False
+    )
+    for p, result in zip(grid, joint, strict=True):
+        alone = evaluate(module, _loader(cfg, 3, 0), EvalSuite(perception=False), p, progress=False)
+        for name in alone.metrics:
+            assert not _same(alone.metrics[name], result.metrics[name]), (p, name)
+    assert joint[0].metrics[MODEL]["all/l2_stp3_avg"] != joint[1].metrics[MODEL]["all/l2_stp3_avg"]

@@ -9,7 +9,7 @@ is :func:`ntt.evaluation.runner.evaluate`: every metric of :class:`~ntt.evaluati
 on every subset, for the model and for the constant-velocity reference on the same samples.
 Written to this run's directory (``logs/eval/<name>_seed<seed>``): ``metrics.json`` (every value),
 ``metrics.md`` (main metrics per subset), ``comparison.md`` (model vs const_vel) and one row of
-``metrics.csv`` per evaluation.
+``results.csv`` / ``results.md`` per evaluation (all-samples metrics).
 """
 
 from __future__ import annotations
@@ -93,7 +93,7 @@ def evaluate(cfg: DictConfig) -> dict[str, float]:
     flat.update({f"{cfg.split}/const_vel/{k}": v for k, v in result.metrics["const_vel"].items()})
     row = {"ckpt": str(cfg.ckpt_path), "planner": name, "split": cfg.split, "perturbation": perturbation.name}
     row.update({k: round(v, 6) for k, v in flat.items() if k.split("/", 1)[1].startswith("all/")})
-    append_results(out_dir, row, stem="metrics")
+    append_results(out_dir, row, stem="results")  # one row per evaluation run into this directory
     print((out_dir / "metrics.md").read_text())
     print(comparison)
     return flat

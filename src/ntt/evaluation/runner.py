@@ -1,4 +1,4 @@
-"""The evaluation loop: a model (or rule-based planner) over a data loader into an EvalSuite.
+"""The evaluation loop: a model (or rule-based planner) over a data loader into EvalSuites.
 
 Outside Lightning on purpose: the same loop serves ``ntt-eval``, the navigation-robustness sweep,
 ``ntt-viz`` and ``scripts/reproduce_paper.py``, and it is a plain ``torch.inference_mode`` pass
@@ -6,12 +6,16 @@ Outside Lightning on purpose: the same loop serves ``ntt-eval``, the navigation-
 :class:`~ntt.evaluation.nav_perturb.NavPerturbation` is given; the heading metric is always
 judged against the CLEAN path. Besides the model, each evaluation scores the reference plans
 (``const_vel``: :func:`ntt.planning.constant_velocity_plan`) on the same samples.
+
+Several perturbations in one pass (:func:`evaluate_perturbations`): the scene (encoder, map and
+agent decoders) does not read the navigation path, so it is computed once per batch and only the
+planner runs per perturbation (tested equal to separate passes).
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 import torch
@@ -21,6 +25,7 @@ from torch import Tensor, nn
 from ntt.data.dataset import raster_to_float
 from ntt.evaluation.nav_perturb import NavPerturbation, perturb_nav_path
 from ntt.evaluation.suite import EvalSuite
+from ntt.model.ntt_model import NTTModel
 from ntt.planning import constant_velocity_plan
 
 MODEL = "model"  # result key of the evaluated model
@@ -35,7 +40,7 @@ class EvalResult:
 
     metrics: dict[str, dict[str, float]]  # MODEL / reference name -> metrics
     samples: int  # samples evaluated
-    seconds: float  # wall time of the loop (loading + model + metrics)
+    seconds: float  # wall time of the loop (loading + model + metrics; shared by a joint pass)
 
     @property
     def samples_per_s(self) -> float:
@@ -46,7 +51,77 @@ def _to(batch: dict[str, Tensor], device: torch.device) -> dict[str, Tensor]:
     return {k: v.to(device, non_blocking=True) if isinstance(v, Tensor) else v for k, v in batch.items()}
 
 
+def _perturbed(batch: dict[str, Tensor], p: NavPerturbation | None) -> dict[str, Tensor]:
+    if p is None or p.is_identity:
+        return batch
+    return {**batch, "nav_path": perturb_nav_path(batch["nav_path"], batch["meta"], p)}
+
+
+def _outputs(module: nn.Module, batches: list[dict[str, Tensor]]) -> list[dict[str, Tensor]]:
+    """Model outputs for each of ``batches`` (the same samples, other navigation paths): the scene
+    once and the planner per batch when ``module.model`` is an NTTModel with a planner, else one
+    full forward each."""
+    model = getattr(module, "model", None)
+    if len(batches) == 1 or not isinstance(model, NTTModel) or model.planner is None:
+        return [module(b) for b in batches]
+    for b in batches:
+        if hasattr(module, "check_batch"):
+            module.check_batch(b)
+    scene = model(batches[0], run_planner=False)
+    return [{**scene, **model.planner(dict(scene), b)} for b in batches]
+
+
 @torch.inference_mode()
+def evaluate_perturbations(
+    module: nn.Module,
+    loader: Iterable[dict[str, Tensor]],
+    suites: Sequence[tuple[NavPerturbation | None, EvalSuite]],
+    references: Iterable[str] = ("const_vel",),
+    device: str | torch.device = "cpu",
+    progress: bool = True,
+    description: str = "eval",
+    reset: bool = True,
+) -> list[EvalResult]:
+    """One pass of ``module`` (``forward(batch) -> outputs``, e.g. an NTTLitModule) over ``loader``
+    feeding one suite per navigation perturbation (None: the clean path); a result per entry.
+
+    Each suite is reset first (``reset=False`` accumulates over several calls, e.g. the folds of a
+    cross-validation, each with its own model; reference suites are per call). Each reference plan
+    gets a planning-only copy of its suite (``suite.planning_only()``: no perception or target
+    metrics) fed with the reference plan alone. Batches may carry ``raster`` as uint8 (the data
+    module's loaders do).
+    """
+    device = torch.device(device)
+    module = module.to(device).eval()
+    references = tuple(references)
+    unknown = sorted(set(references) - set(REFERENCE_PLANS))
+    if unknown:
+        raise ValueError(f"unknown reference plans {unknown}; choose from {sorted(REFERENCE_PLANS)}")
+    groups = [{MODEL: suite, **{name: suite.planning_only() for name in references}} for _, suite in suites]
+    for group in groups:
+        for name, s in group.items():
+            if reset or name != MODEL:
+                s.reset()
+            s.to(device)
+    total = len(loader) if hasattr(loader, "__len__") else None
+    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
+    samples, start = 0, time.perf_counter()
+    with Progress(*columns, disable=not progress) as bar:
+        task = bar.add_task(description, total=total)
+        for batch in loader:
+            batch = raster_to_float(_to(batch, device))
+            clean = batch["nav_path"]
+            batches = [_perturbed(batch, p) for p, _ in suites]
+            for b, outputs, group in zip(batches, _outputs(module, batches), groups, strict=True):
+                group[MODEL].update(outputs, b, reference_nav=clean)
+                for name in references:
+                    group[name].update({"plan": REFERENCE_PLANS[name](b)}, b, reference_nav=clean)
+            samples += int(batch["ego_future"].shape[0])
+            bar.advance(task)
+    seconds = time.perf_counter() - start
+    return [EvalResult({n: s.compute() for n, s in group.items()}, samples, seconds) for group in groups]
+
+
 def evaluate(
     module: nn.Module,
     loader: Iterable[dict[str, Tensor]],
@@ -58,39 +133,7 @@ def evaluate(
     description: str = "eval",
     reset: bool = True,
 ) -> EvalResult:
-    """Run ``module`` (``forward(batch) -> outputs``, e.g. an NTTLitModule) over ``loader``.
-
-    ``suite`` is reset first (``reset=False`` accumulates over several calls, e.g. the folds of a
-    cross-validation, each with its own model; reference suites are per call) and receives every
-    batch; each reference plan gets a planning-only copy of it (``suite.planning_only()``: no
-    perception or target metrics) fed with the reference plan alone. Batches may carry
-    ``raster`` as uint8 (the data module's loaders do).
-    """
-    device = torch.device(device)
-    module = module.to(device).eval()
-    unknown = sorted(set(references) - set(REFERENCE_PLANS))
-    if unknown:
-        raise ValueError(f"unknown reference plans {unknown}; choose from {sorted(REFERENCE_PLANS)}")
-    suites = {MODEL: suite, **{name: suite.planning_only() for name in references}}
-    for name, s in suites.items():
-        if reset or name != MODEL:
-            s.reset()
-        s.to(device)
-    total = len(loader) if hasattr(loader, "__len__") else None
-    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
-    samples, start = 0, time.perf_counter()
-    with Progress(*columns, disable=not progress) as bar:
-        task = bar.add_task(description, total=total)
-        for batch in loader:
-            batch = raster_to_float(_to(batch, device))
-            clean = batch["nav_path"]
-            if perturbation is not None and not perturbation.is_identity:
-                batch = {**batch, "nav_path": perturb_nav_path(clean, batch["meta"], perturbation)}
-            outputs = module(batch)
-            suite.update(outputs, batch, reference_nav=clean)
-            for name in references:
-                suites[name].update({"plan": REFERENCE_PLANS[name](batch)}, batch, reference_nav=clean)
-            samples += int(batch["ego_future"].shape[0])
-            bar.advance(task)
-    seconds = time.perf_counter() - start
-    return EvalResult({name: s.compute() for name, s in suites.items()}, samples, seconds)
+    """:func:`evaluate_perturbations` with one suite (and one navigation perturbation or none)."""
+    return evaluate_perturbations(
+        module, loader, [(perturbation, suite)], references, device, progress, description, reset
+    )[0]

@@ -100,13 +100,17 @@ class NTTLitModule(pl.LightningModule):
         run_planner = bool(cfg.stage.run_planner)
         return cls(model, objective, optim, run_planner, metric, int(cfg.nav_points), config=plain(cfg))
 
-    def forward(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
+    def check_batch(self, batch: dict[str, Tensor]) -> None:
+        """ValueError when ``nav_path`` is not (B, nav_points + 1, 2)."""
         m = self.nav_points
         if m is not None and tuple(batch["nav_path"].shape[1:]) != (m + 1, 2):
             raise ValueError(
                 f"nav_path has shape {tuple(batch['nav_path'].shape)} but the model is configured for "
                 f"nav_points={m}, i.e. (B, {m + 1}, 2)"
             )
+
+    def forward(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
+        self.check_batch(batch)
         return self.model(batch, run_planner=self.run_planner)
 
     def training_step(self, batch: dict[str, Tensor], batch_idx: int) -> Tensor:
