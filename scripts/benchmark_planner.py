@@ -2,12 +2,15 @@
 
     .venv/bin/python scripts/benchmark_planner.py --threads 1 --iters 300   # CPU, batch 1, defaults
     .venv/bin/python scripts/benchmark_planner.py --candidates dense        # paper-like candidates
+    .venv/bin/python scripts/benchmark_planner.py --threads 1 --frozen      # + TargetPlanner.frozen()
     .venv/bin/python scripts/benchmark_planner.py --device cuda --dim 256 --map-queries 100 \
         --agent-queries 300
 
 The fake scene has ``--centerlines`` confident decoded centerlines (straight lines spread across
 the BEV, 60 m long), so the candidate sampler does its full work. ``--candidates`` picks a preset
-of conf/model/planner/candidates (default: the CandidateConfig defaults = ``cpu``). Prints per
+of conf/model/planner/candidates (default: the CandidateConfig defaults = ``cpu``). ``--frozen``
+also times the inference fast path of every traceable target planner (``<name>+frozen``, see
+ntt.model.planner.frozen) after checking that its outputs match the eager planner's. Prints per
 planner the median and mean latency (ms) and the number of target candidates N_t.
 """
 
@@ -101,6 +104,7 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=0, help="torch CPU threads (0: leave as is)")
     parser.add_argument("--planners", default=",".join(PLANNERS))
     parser.add_argument("--candidates", default="cpu", help="preset in conf/model/planner/candidates")
+    parser.add_argument("--frozen", action="store_true", help="also time TargetPlanner.frozen()")
     args = parser.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -117,12 +121,20 @@ def main() -> None:
         cls = PLANNERS[name]
         extra = {"candidates": candidates} if issubclass(cls, TargetPlanner) else {}
         planner = cls(dim=args.dim, num_heads=args.heads, **extra).to(device).eval()
-        times = time_planner(planner, scene, batch, args.iters, args.warmup)
+        variants = {name: planner}
+        if args.frozen and issubclass(cls, TargetPlanner) and cls.traceable:
+            variants[f"{name}+frozen"] = planner.frozen()
         with torch.inference_mode():
-            out = planner(scene, batch)
-        n_t = out["target_candidates"].shape[1] if "target_candidates" in out else 0
-        median, mean = statistics.median(times), statistics.fmean(times)
-        print(f"{name:11s} median {median:7.3f} ms  mean {mean:7.3f} ms  N_t {n_t}")
+            reference = planner(scene, batch)
+        for label, variant in variants.items():
+            times = time_planner(variant, scene, batch, args.iters, args.warmup)
+            with torch.inference_mode():
+                out = variant(scene, batch)
+            for key, value in reference.items():
+                torch.testing.assert_close(out[key], value, rtol=1e-5, atol=1e-5, msg=f"{label} {key}")
+            n_t = out["target_candidates"].shape[1] if "target_candidates" in out else 0
+            median, mean = statistics.median(times), statistics.fmean(times)
+            print(f"{label:18s} median {median:7.3f} ms  mean {mean:7.3f} ms  N_t {n_t}")
 
 
 if __name__ == "__main__":

@@ -46,8 +46,10 @@ def test_densify_hand_worked():
     # segments of 2 m (cut in 2 at 1 m spacing) and 1 m (kept whole): K = 2, one slot invalid
     dense, dirs, valid = densify_polylines(torch.tensor([[[0.0, 0.0], [2.0, 0.0], [2.0, 1.0]]]), 1.0, 16)
     torch.testing.assert_close(dense[valid], torch.tensor([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [2.0, 1.0]]))
-    torch.testing.assert_close(dirs[valid], torch.tensor([[1.0, 0.0], [1.0, 0.0], [0.0, 1.0], [0.0, 1.0]]))
-    assert valid.tolist() == [[True, True, True, False, True]]
+    directions = dirs.expand_as(dense)[valid]  # one direction per point (L, P, 1, 2)
+    torch.testing.assert_close(directions, torch.tensor([[1.0, 0.0], [1.0, 0.0], [0.0, 1.0], [0.0, 1.0]]))
+    # (L, P, K) slots: 2 on segment 0, 1 of 2 on segment 1, the last point alone
+    assert valid.tolist() == [[[True, True], [True, False], [True, False]]]
     # the cap: a 10 m segment at 1 m spacing with max_subdivisions=4 -> 2.5 m steps
     dense, _, valid = densify_polylines(torch.tensor([[[0.0, 0.0], [10.0, 0.0]]]), 1.0, 4)
     torch.testing.assert_close(dense[valid][:, 0], torch.tensor([0.0, 2.5, 5.0, 7.5, 10.0]))

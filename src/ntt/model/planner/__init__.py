@@ -10,6 +10,7 @@ from ntt.model.planner.candidates import CandidateConfig, TargetCandidateSampler
 from ntt.model.planner.completion import CompletionHead
 from ntt.model.planner.const_vel import ConstVelPlanner
 from ntt.model.planner.ego_mlp import EgoMLPPlanner
+from ntt.model.planner.frozen import FrozenTargetPlanner
 from ntt.model.planner.nav_follow import NavFollowPlanner, nav_follow_plan
 from ntt.model.planner.navigation_encoder import NavigationEncoder, navigation_node_features
 from ntt.model.planner.no_target import NoTargetPlanner
@@ -24,6 +25,7 @@ __all__ = [
     "CompletionHead",
     "ConstVelPlanner",
     "EgoMLPPlanner",
+    "FrozenTargetPlanner",
     "NavFollowPlanner",
     "NavigationEncoder",
     "NoTargetPlanner",

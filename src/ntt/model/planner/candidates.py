@@ -19,9 +19,10 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
+from typing import NamedTuple
 
 import torch
-from torch import Tensor
+from torch import Tensor, nn
 
 from ntt.model.planner.base import class_probabilities
 
@@ -92,22 +93,23 @@ def densify_polylines(points: Tensor, spacing: float, max_subdivisions: int) -> 
     """Cut every segment of polylines (L, P, 2) into k = ceil(length / spacing) equal parts
     (1 <= k <= ``max_subdivisions``), so that neighbours are at most ``spacing`` apart.
 
-    Returns points (L, S, 2), S = (P - 1) * K + 1 with K the largest k, the unit direction
-    (L, S, 2) of the segment each point lies on (the last point takes the last segment's; a
-    zero-length segment gives a zero direction) and their validity (L, S) bool (a segment with
-    k < K leaves K - k slots invalid). Per segment, so a line's points never depend on others.
+    Returns points (L, P, K, 2), K the largest k: slot i of point j is the point i / k_j of the
+    way along segment j (the last point, j = P - 1, is a segment of length 0: k = 1, only its
+    slot 0); the unit direction (L, P, 1, 2) of the segment each point starts (the last point
+    takes the last segment's; a zero-length segment gives a zero direction); and the validity
+    (L, P, K) bool (slots i >= k_j are invalid). Flattened over (P, K), the valid points run
+    along the line in order. Per segment, so a line's points never depend on others.
     """
-    seg = points[:, 1:] - points[:, :-1]  # (L, P - 1, 2)
-    length = seg.norm(dim=-1, keepdim=True).nan_to_num(0.0)
-    k = (length / spacing - 1e-6).ceil().clamp(1, max_subdivisions)  # (L, P - 1, 1)
-    K = int(k.max()) if k.numel() else 1
-    i = torch.arange(K, dtype=points.dtype, device=points.device)
-    inner = points[:, :-1, None] + (i / k)[..., None] * seg[:, :, None]  # (L, P - 1, K, 2)
-    unit = torch.where(length > 1e-9, seg / length.clamp_min(1e-9), 0.0)
-    last = torch.ones_like(points[:, :1, 0], dtype=torch.bool)
-    dense = torch.cat([inner.flatten(1, 2), points[:, -1:]], dim=1)
-    dirs = torch.cat([unit[:, :, None].expand_as(inner).flatten(1, 2), unit[:, -1:]], dim=1)
-    return dense, dirs, torch.cat([(i < k).flatten(1, 2), last], dim=1)
+    seg = points.diff(dim=1)  # (L, P - 1, 2)
+    seg_ext = nn.functional.pad(seg, (0, 0, 0, 1))  # (L, P, 2): the last point as a 0-length segment
+    length = torch.linalg.vector_norm(seg_ext, dim=-1, keepdim=True).nan_to_num(0.0)  # (L, P, 1)
+    k = (length / spacing - 1e-6).ceil().clamp(1, max_subdivisions)
+    K = int(k.max()) if k.numel() > 0 else 1
+    t = torch.arange(K, dtype=points.dtype, device=points.device) / k  # (L, P, K): slot i < k is t < 1
+    dense = points[:, :, None] + t[..., None] * seg_ext[:, :, None]
+    seg_length = length[:, :-1]
+    unit = torch.where(seg_length > 1e-9, seg / seg_length.clamp_min(1e-9), 0.0)
+    return dense, torch.cat([unit, unit[:, -1:]], dim=1)[:, :, None], t < 1
 
 
 def forward_grid(cfg: CandidateConfig, device: torch.device, dtype: torch.dtype) -> Tensor:
@@ -122,99 +124,113 @@ def _axis(extent: tuple[float, float], step: float, device: torch.device, dtype:
     return extent[0] + step * torch.arange(n, device=device, dtype=dtype)
 
 
+class SamplerScalars(NamedTuple):
+    """The numbers :func:`sample_candidates` needs (from a :class:`CandidateConfig`); cells_y and
+    cells_per_sample count the de-duplication cells across y and in one sample's range."""
+
+    score_threshold: float
+    centerline_class: int
+    spacing: float
+    max_subdivisions: int
+    dedup_resolution: float
+    cells_y: int
+    cells_per_sample: int
+
+
+class SamplerConstants(NamedTuple):
+    """Constant tensors of :func:`sample_candidates` (one device, dtype and batch size B):
+    the lateral offsets times the normal's signs, o * (-1, 1) (O, 2) m with o = 0 first; the
+    range bounds ((x_low, y_low), (x_high, y_high)) (2, 2) m; the forward grid of every sample
+    in range (B * G, 2) m and its (sample, cell) keys (B * G,) int64."""
+
+    signed_offsets: Tensor
+    bounds: Tensor
+    grid: Tensor
+    grid_cell: Tensor
+
+
+def cell_keys(p: Tensor, bounds: Tensor, s: SamplerScalars) -> Tensor:
+    """De-duplication cell (...,) int64 of points (..., 2) inside the range (one sample's)."""
+    ij = ((p - bounds[0]) / s.dedup_resolution).floor().long()
+    return ij[..., 0] * s.cells_y + ij[..., 1]
+
+
+def sample_candidates(
+    map_logits: Tensor, map_points: Tensor, c: SamplerConstants, s: SamplerScalars
+) -> tuple[Tensor, Tensor]:
+    """The sampler's work, see :class:`TargetCandidateSampler` (TorchScript-compatible: the
+    frozen planner runs it scripted)."""
+    B = map_points.shape[0]
+    prob = class_probabilities(map_logits)[..., s.centerline_class]
+    line = (prob >= s.score_threshold).nonzero()  # (L, 2): (sample, query)
+    dense, dirs, valid = densify_polylines(map_points[line[:, 0], line[:, 1]], s.spacing, s.max_subdivisions)
+    # shifted by each offset o along the normal (-dy, dx): (O, L, P, K, 2), 0 first
+    lane = dense + c.signed_offsets[:, None, None, None] * dirs.flip(-1)
+    keep = valid & (lane.clamp(c.bounds[0], c.bounds[1]) == lane).all(dim=-1)  # in the range
+    lane_cell = cell_keys(lane, c.bounds, s) + (line[:, 0] * s.cells_per_sample)[:, None, None]
+    # invalid or outside the range: the key of a sample B past the batch, dropped below
+    lane_cell = lane_cell.where(keep, B * s.cells_per_sample)
+    # priority order (the first candidate of a cell wins): on-line points, offsets, the grid
+    cand = torch.cat([lane.flatten(0, -2), c.grid])  # (K_c, 2)
+    cell = torch.cat([lane_cell.flatten(), c.grid_cell])  # (K_c,) (sample, cell) keys
+    unique, inverse = torch.unique(cell, return_inverse=True)  # sorted keys
+    position = torch.arange(cell.shape[0], device=cell.device)
+    first = position.new_full(unique.shape, cell.shape[0]).scatter_reduce_(0, inverse, position, "amin")
+    # pad: sample-major, each sample's candidates first (sample B, the dropped keys, last)
+    counts = torch.bincount(torch.div(unique, s.cells_per_sample, rounding_mode="floor"), minlength=B + 1)
+    n_t = max(int(counts[:B].max()), 1)
+    mask = torch.arange(n_t, device=cand.device) < counts[:, None]  # (B + 1, N_t)
+    out = cand.new_zeros(B + 1, n_t, 2).masked_scatter_(mask[..., None], cand[first])
+    return out[:B], mask[:B]
+
+
 class TargetCandidateSampler:
     """map_logits (B, Q_m, C + 1), map_points (B, Q_m, P, 2) -> candidates (B, N_t, 2) and mask
-    (B, N_t) bool (True = valid), each sample's candidates in (x, y) cell order. No parameters;
-    see the module docstring.
+    (B, N_t) bool (True = valid), each sample's candidates in (x, y) cell order, N_t the largest
+    count (at least 1). No parameters; see the module docstring.
 
-    Vectorised over the batch (no per-sample loop): the decoded centerlines of every sample are
-    gathered into one (L, P, 2) tensor; the forward grid and its cells (constants) are computed
-    once per device and dtype; de-duplication is one stable sort of (sample, cell) keys over the
-    candidates laid out in priority order.
+    Vectorised over the batch (no per-sample loop, :func:`sample_candidates`): the decoded
+    centerlines of every sample are gathered into one (L, P, 2) tensor; the signed offsets, the
+    range bounds and the forward grid with its cells are cached per device, dtype and batch size;
+    de-duplication is one ``torch.unique`` of the (sample, cell) keys of the candidates laid out
+    in priority order, each key keeping its first position (a scatter-min).
     """
 
     def __init__(self, cfg: CandidateConfig | Mapping | None = None):
-        self.cfg = CandidateConfig.from_any(cfg)
-        res = self.cfg.dedup_resolution
-        (x0, x1), (y0, y1) = self.cfg.x_range, self.cfg.y_range
-        self.cells_y = int(math.ceil((y1 - y0) / res)) + 1
-        self.cells_per_sample = (int(math.ceil((x1 - x0) / res)) + 1) * self.cells_y
-        self._constants: dict[tuple[torch.device, torch.dtype], tuple[Tensor, Tensor, Tensor, Tensor]] = {}
-        self._batch_grids: dict[tuple[torch.device, torch.dtype, int], tuple[Tensor, Tensor]] = {}
+        self.cfg = cfg = CandidateConfig.from_any(cfg)
+        (x0, x1), (y0, y1) = cfg.x_range, cfg.y_range
+        cells_y = int(math.ceil((y1 - y0) / cfg.dedup_resolution)) + 1
+        cells_per_sample = (int(math.ceil((x1 - x0) / cfg.dedup_resolution)) + 1) * cells_y
+        self.scalars = SamplerScalars(
+            cfg.score_threshold,
+            cfg.centerline_class,
+            cfg.spacing,
+            cfg.max_subdivisions,
+            cfg.dedup_resolution,
+            cells_y,
+            cells_per_sample,
+        )
+        self._constants: dict[tuple[torch.device, torch.dtype, int], SamplerConstants] = {}
 
     @torch.no_grad()
     def __call__(self, map_logits: Tensor, map_points: Tensor) -> tuple[Tensor, Tensor]:
-        cfg, B = self.cfg, map_points.shape[0]
-        offsets, bounds = self._constants_for(map_points.device, map_points.dtype)[:2]
-        grid, batch_cell = self._batch_grid(map_points.device, map_points.dtype, B)
-        prob = class_probabilities(map_logits.detach())[..., cfg.centerline_class]
-        line_sample, line_query = (prob >= cfg.score_threshold).nonzero(as_tuple=True)  # (L,) each
-        lines = map_points.detach()[line_sample, line_query]  # (L, P, 2)
-        lane, valid = self._lane_points(lines, offsets)  # (O, L, S, 2), (L, S)
-        lane_cell = self._cell(lane, bounds) + (line_sample * self.cells_per_sample)[:, None]
-        # invalid or outside the range: a cell past every sample's, dropped below
-        lane_cell = lane_cell.masked_fill(~(valid & self._in_range(lane, bounds)), B * self.cells_per_sample)
-        # priority order (the first candidate of a cell wins): on-line points, offsets, the grid
-        cand = torch.cat([lane.flatten(0, 2), grid])  # (O * L * S + B * G, 2)
-        cell, order = torch.cat([lane_cell.flatten(), batch_cell.flatten()]).sort(stable=True)
-        first = cell < B * self.cells_per_sample
-        first[1:] &= cell[1:] != cell[:-1]
-        return self._pad(cand[order[first]], cell[first] // self.cells_per_sample, B)
+        constants = self.constants(map_points.device, map_points.dtype, map_points.shape[0])
+        return sample_candidates(map_logits.detach(), map_points.detach(), constants, self.scalars)
 
-    def _constants_for(self, device: torch.device, dtype: torch.dtype) -> tuple[Tensor, ...]:
-        """Cached constants: lateral offsets (O,) m with 0 first, the range bounds (2, 2) m
-        ((x_low, y_low), (x_high, y_high)), the forward grid in range (G, 2) m and its cells
-        (G,) int64."""
-        key = (device, dtype)
+    def constants(self, device: torch.device, dtype: torch.dtype, B: int) -> SamplerConstants:
+        """The cached :class:`SamplerConstants` of a device, dtype and batch size."""
+        key = (device, dtype, B)
         if key not in self._constants:
             offsets = torch.tensor((0.0, *self.cfg.lateral_offsets), device=device, dtype=dtype)
+            signed = offsets[:, None] * torch.tensor((-1.0, 1.0), device=device, dtype=dtype)
             (x0, x1), (y0, y1) = self.cfg.x_range, self.cfg.y_range
             bounds = torch.tensor(((x0, y0), (x1, y1)), device=device, dtype=dtype)
             grid = forward_grid(self.cfg, device, dtype)
-            grid = grid[self._in_range(grid, bounds)]
-            self._constants[key] = offsets, bounds, grid, self._cell(grid, bounds)
+            grid = grid[((grid >= bounds[0]) & (grid <= bounds[1])).all(dim=-1)]
+            sample = torch.arange(B, device=device)[:, None] * self.scalars.cells_per_sample
+            cell = (cell_keys(grid, bounds, self.scalars) + sample).flatten()
+            self._constants[key] = SamplerConstants(signed, bounds, grid.repeat(B, 1), cell)
         return self._constants[key]
-
-    def _batch_grid(self, device: torch.device, dtype: torch.dtype, B: int) -> tuple[Tensor, Tensor]:
-        """Cached per batch size: the forward grid of every sample (B * G, 2) m and its
-        (sample, cell) keys (B, G) int64."""
-        key = (device, dtype, B)
-        if key not in self._batch_grids:
-            grid, cell = self._constants_for(device, dtype)[2:]
-            sample = torch.arange(B, device=device)[:, None]
-            self._batch_grids[key] = grid.repeat(B, 1), cell + self.cells_per_sample * sample
-        return self._batch_grids[key]
-
-    def _lane_points(self, lines: Tensor, offsets: Tensor) -> tuple[Tensor, Tensor]:
-        """Centerlines (L, P, 2) -> points along them shifted by each offset (O, L, S, 2) and
-        their validity (L, S) (see :func:`densify_polylines`)."""
-        dense, dirs, valid = densify_polylines(lines, self.cfg.spacing, self.cfg.max_subdivisions)
-        normal = torch.stack([-dirs[..., 1], dirs[..., 0]], dim=-1)  # left of the driving direction
-        return dense + offsets[:, None, None, None] * normal, valid
-
-    def _cell(self, p: Tensor, bounds: Tensor) -> Tensor:
-        """De-duplication cell (...,) int64 of points (..., 2) inside the range (``bounds``
-        as in :meth:`_constants_for`)."""
-        ij = ((p - bounds[0]) / self.cfg.dedup_resolution).floor().long()
-        return ij[..., 0] * self.cells_y + ij[..., 1]
-
-    @staticmethod
-    def _in_range(p: Tensor, bounds: Tensor) -> Tensor:
-        """(...,) bool: points (..., 2) inside x_range x y_range (edges included)."""
-        return ((p >= bounds[0]) & (p <= bounds[1])).all(dim=-1)
-
-    @staticmethod
-    def _pad(cand: Tensor, sample: Tensor, B: int) -> tuple[Tensor, Tensor]:
-        """Candidates (K, 2) of samples ``sample`` (K,) ascending -> (B, N_t, 2) and mask (B, N_t),
-        N_t the largest count (at least 1)."""
-        counts = torch.bincount(sample, minlength=B)
-        n_t = max(int(counts.max()) if len(sample) else 0, 1)
-        rank = torch.arange(len(sample), device=cand.device) - (counts.cumsum(0) - counts)[sample]
-        out = cand.new_zeros(B, n_t, 2)
-        mask = torch.zeros(B, n_t, dtype=torch.bool, device=cand.device)
-        out[sample, rank] = cand
-        mask[sample, rank] = True
-        return out, mask
 
 
 def nearest_candidate(candidates: Tensor, mask: Tensor, point: Tensor) -> Tensor:

@@ -23,6 +23,7 @@ from ntt.frames import FUTURE_FRAMES
 from ntt.model.planner.base import PlannerBase, gather_points, scene_kv
 from ntt.model.planner.candidates import CandidateConfig, TargetCandidateSampler, nearest_candidate
 from ntt.model.planner.completion import CompletionHead
+from ntt.model.planner.frozen import FrozenTargetPlanner
 from ntt.model.planner.navigation_encoder import EgoPosition, NavigationEncoder
 from ntt.model.planner.target_head import TargetHead
 
@@ -42,6 +43,8 @@ class TargetPlanner(PlannerBase):
         position_scale: meters dividing positions fed to perceptrons (default 30).
         num_steps: k (default 6).
     """
+
+    traceable = True  # plan_from_candidates makes no data-dependent Python decision (frozen())
 
     def __init__(
         self,
@@ -64,10 +67,29 @@ class TargetPlanner(PlannerBase):
         """The intent feature P (B, D) that conditions target and trajectory."""
         raise NotImplementedError
 
+    def frozen(self) -> FrozenTargetPlanner:
+        """An inference fast path with the same outputs as this planner in eval mode (switches it
+        to eval): :class:`ntt.model.planner.frozen.FrozenTargetPlanner` (a traced, frozen snapshot
+        of the current weights)."""
+        return FrozenTargetPlanner(self.eval())
+
     def forward(self, scene: dict[str, Tensor], batch: dict[str, Tensor]) -> dict[str, Tensor]:
         tokens, token_mask = scene_kv(scene)
-        p = self.add_ego_status(self.intent(batch), batch)
         cand, cand_mask = self.sampler(scene["map_logits"], scene["map_points"])
+        return self.plan_from_candidates(batch, tokens, token_mask, cand, cand_mask)
+
+    def plan_from_candidates(
+        self,
+        batch: dict[str, Tensor],
+        tokens: Tensor,
+        token_mask: Tensor | None,
+        cand: Tensor,
+        cand_mask: Tensor,
+    ) -> dict[str, Tensor]:
+        """Everything after the sampler: E_s (B, Q, D) with its mask (B, Q) | None (see
+        :func:`scene_kv`), candidates (B, N_t, 2) m and their mask (B, N_t) -> the forward's dict.
+        Its Python decisions depend on shapes only, never on values (what :meth:`frozen` traces)."""
+        p = self.add_ego_status(self.intent(batch), batch)
         logits = self.target_head(cand, cand_mask, p, tokens, token_mask)
         predicted = logits.argmax(dim=-1)
         target_point = conditioning = gather_points(cand, predicted)

@@ -20,6 +20,8 @@ class TargetCmdPlanner(TargetPlanner):
     """P = Embedding(command) (B, D), command (B,) int64 in {0, 1, 2} (LEAK). Args as
     :class:`TargetPlanner`."""
 
+    traceable = False  # intent checks the command values (TargetPlanner.frozen refuses)
+
     def __init__(self, dim: int = 64, **kwargs: Any):
         super().__init__(dim, **kwargs)
         self.command_embedding = nn.Embedding(NUM_COMMANDS, dim)
