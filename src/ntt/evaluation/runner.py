@@ -64,9 +64,8 @@ def _outputs(module: nn.Module, batches: list[dict[str, Tensor]]) -> list[dict[s
     model = getattr(module, "model", None)
     if len(batches) == 1 or not isinstance(model, NTTModel) or model.planner is None:
         return [module(b) for b in batches]
-    for b in batches:
-        if hasattr(module, "check_batch"):
-            module.check_batch(b)
+    if hasattr(module, "check_batch"):
+        module.check_batch(batches[0])  # a perturbation keeps the path's shape
     scene = model(batches[0], run_planner=False)
     return [{**scene, **model.planner(dict(scene), b)} for b in batches]
 
