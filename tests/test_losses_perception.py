@@ -2,15 +2,17 @@
 
 import math
 
+import numpy as np
 import pytest
 import torch
 from fake_batch import fake_batch
+from scipy.optimize import linear_sum_assignment
 from torch.nn import functional as F
 
 from ntt.losses.agent_loss import AgentDetectionLoss
 from ntt.losses.focal import focal_class_cost, softmax_focal_loss
 from ntt.losses.map_loss import MapDetectionLoss, point_orders
-from ntt.losses.matching import AGENT_MATCH_KEY, AgentMatcher, hungarian_match
+from ntt.losses.matching import AGENT_MATCH_KEY, AgentMatcher, batched_assignment
 from ntt.losses.motion_loss import MotionLoss, min_fde_mode
 
 BIG = 20.0  # a logit that makes a class (almost) certain
@@ -37,23 +39,31 @@ def test_focal_class_cost_hand_value():
     torch.testing.assert_close(cost[0], want, rtol=1e-4, atol=1e-6)
 
 
-def test_hungarian_recovers_a_known_permutation():
+def test_batched_assignment_recovers_known_permutations_and_ignores_padding():
     torch.manual_seed(0)
-    gt = torch.randn(6, 2) * 10
-    perm = torch.randperm(6)
-    pred = gt[perm] + 0.01 * torch.randn(6, 2)  # query q predicts GT perm[q]
-    q, g = hungarian_match(torch.cdist(pred, gt))
-    assert q.tolist() == list(range(6)) and g.tolist() == perm.tolist()
-    q, g = hungarian_match(torch.cdist(pred, gt[:3]))  # more queries than GT
-    assert len(q) == 3 and all(perm[qi] == gi for qi, gi in zip(q.tolist(), g.tolist(), strict=True))
+    gt = torch.randn(2, 6, 2) * 10
+    perm = torch.stack([torch.randperm(6), torch.randperm(6)])
+    pred = gt.gather(1, perm[..., None].expand(2, 6, 2)) + 0.01 * torch.randn(2, 6, 2)  # q predicts perm[q]
+    mask = torch.ones(2, 6, dtype=torch.bool)
+    assert torch.equal(batched_assignment(torch.cdist(pred, gt), mask), perm)
+    mask[1, 3:] = False  # sample 1 has 3 valid GT (padding 3..5): only queries predicting 0..2 match
+    cost = torch.cdist(pred, gt)
+    cost[1, :, 3:] = float("nan")  # padding costs are ignored
+    assign = batched_assignment(cost, mask)
+    assert torch.equal(assign[0], perm[0])
+    assert torch.equal(assign[1], torch.where(perm[1] < 3, perm[1], -1))
+    mask[1] = False  # no GT at all: nothing matched
+    assert (batched_assignment(torch.cdist(pred, gt), mask)[1] == -1).all()
     with pytest.raises(ValueError, match="NaN"):
-        hungarian_match(torch.tensor([[float("nan")]]))
+        batched_assignment(torch.tensor([[[float("nan")]]]), torch.ones(1, 1, dtype=torch.bool))
 
 
 def test_point_orders():
-    assert point_orders("directed", 4)[:, :].unique(dim=0).tolist() == [[0, 1, 2, 3]]
-    assert sorted(point_orders("line", 4).unique(dim=0).tolist()) == [[0, 1, 2, 3], [3, 2, 1, 0]]
-    assert point_orders("polygon", 4).unique(dim=0).shape == (8, 4)  # 4 shifts x 2 directions
+    assert point_orders("directed", 4).tolist() == [[0, 1, 2, 3]]
+    assert point_orders("line", 4).tolist() == [[0, 1, 2, 3], [3, 2, 1, 0]]
+    polygon = point_orders("polygon", 4)
+    assert polygon.shape == (8, 4) and polygon.unique(dim=0).shape == (8, 4)  # 4 shifts x 2 directions
+    assert polygon[0].tolist() == [0, 1, 2, 3] and [1, 2, 3, 0] in polygon.tolist()
 
 
 # ---------------------------------------------------------------- map loss
@@ -101,6 +111,60 @@ def test_map_loss_invariant_to_reversed_line_and_shifted_crossing():
     # A directed class is not invariant to reversal.
     directed = MapDetectionLoss(class_orders=("line", "line", "polygon", "directed"))
     assert directed(outputs, moved)["map_pts"] > directed(outputs, batch)["map_pts"] + 1e-3
+
+
+def reference_map_loss(loss: MapDetectionLoss, outputs, batch) -> dict[str, float]:
+    """Slow MapDetectionLoss: per sample, per (query, GT) pair in Python, every equivalent order
+    written out by hand (rolls and flips), scipy matching on that cost, then the same sums."""
+    logits, pred = outputs["map_logits"], loss.bev_box.normalize(outputs["map_points"])
+    gt = loss.bev_box.normalize(batch["map_points"])
+    probs, cls_sum, pts_sum, matched = logits.softmax(-1), 0.0, 0.0, 0
+    for b in range(pred.shape[0]):
+        valid = batch["map_mask"][b].nonzero().squeeze(1).tolist()
+
+        def pair_l1(q: int, g: int, b=b) -> float:
+            c, p = int(batch["map_class"][b, g]), gt[b, g]
+            kind = loss.class_orders[c]
+            cands = [p] if kind == "directed" else [p, p.flip(0)]
+            if kind == "polygon":
+                cands = [p.roll(s, 0) for s in range(len(p))] + [p.flip(0).roll(s, 0) for s in range(len(p))]
+            return min(float((pred[b, q] - o).abs().mean()) for o in cands)
+
+        cost = np.zeros((pred.shape[1], len(valid)))
+        for q in range(pred.shape[1]):
+            for j, g in enumerate(valid):
+                pr = float(probs[b, q, batch["map_class"][b, g]])
+                focal = 0.25 * (1 - pr) ** 2 * -np.log(pr + 1e-8) - 0.75 * pr**2 * -np.log(1 - pr + 1e-8)
+                cost[q, j] = loss.cls_weight * focal + loss.pts_weight * pair_l1(q, g)
+        rows, cols = linear_sum_assignment(cost) if valid else ([], [])
+        target = torch.full((pred.shape[1],), loss.num_classes)
+        for q, j in zip(rows, cols, strict=True):
+            target[q] = batch["map_class"][b, valid[j]]
+            pts_sum += pair_l1(int(q), valid[j])
+        matched += len(rows)
+        cls_sum += float(softmax_focal_loss(logits[b], target, loss.gamma).sum())
+    n = max(matched, 1)
+    return {"map_cls": loss.cls_weight * cls_sum / n, "map_pts": loss.pts_weight * pts_sum / n}
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_map_loss_equals_a_slow_reference_on_random_batches(seed):
+    batch = fake_batch(B=3, M=5, A=2, seed=seed)
+    g = torch.Generator().manual_seed(seed)
+    batch["map_class"] = torch.tensor([0, 2, 1, 2, 3]).roll(seed).expand(3, 5).clone()  # 2 = polygon
+    batch["map_mask"][2] = False  # a sample without map elements
+    batch["map_mask"][1, 3:] = False
+    points = batch["map_points"][:, torch.arange(8) % 5]  # noisy copies of the GT elements,
+    points[:, 1::2] = points[:, 1::2].flip(2)  # every other one reversed,
+    points[:, 2:6] = points[:, 2:6].roll(5, dims=2)  # some shifted along the element
+    outputs = {
+        "map_logits": torch.randn(3, 8, 5, generator=g),
+        "map_points": points + 0.3 * torch.randn_like(points),
+    }
+    loss = MapDetectionLoss()
+    got, want = loss(outputs, batch), reference_map_loss(loss, outputs, batch)
+    for k in want:
+        assert got[k].item() == pytest.approx(want[k], rel=1e-5)
 
 
 def test_map_loss_point_term_hand_value():

@@ -4,6 +4,7 @@ multirun CLI. Sizes are tiny (2 + 1 + 1 scenarios of 8 s, D = 32, 1-2 batches) f
 
 from __future__ import annotations
 
+import copy
 import csv
 import json
 import os
@@ -280,3 +281,27 @@ def test_warmup_then_cosine_schedule_hand_worked():
     assert lr_factor(110, 110, cfg) == pytest.approx(0.0)  # end
     with pytest.raises(ValueError, match="lr > 0"):
         OptimConfig(lr=0.0)
+
+
+def test_adamw_implementations_give_the_reference_update():
+    from ntt.lit.optim import IMPLEMENTATIONS, OptimConfig, build_optimizer
+
+    torch.manual_seed(0)
+    ref = torch.nn.Sequential(torch.nn.Linear(5, 7), torch.nn.ReLU(), torch.nn.Linear(7, 3))
+    x = torch.randn(16, 5)
+    results = {}
+    for impl in IMPLEMENTATIONS:
+        model = copy.deepcopy(ref)
+        opt, sched = build_optimizer(model, OptimConfig(lr=1e-2, warmup_steps=2, implementation=impl), 10)
+        for _ in range(5):
+            opt.zero_grad()
+            model(x).square().mean().backward()
+            opt.step()
+            sched.step()
+        results[impl] = torch.cat([p.detach().flatten() for p in model.parameters()])
+    moved = (results["for_loop"] - torch.cat([p.detach().flatten() for p in ref.parameters()])).abs().max()
+    assert moved > 1e-3  # the steps did something
+    for impl, params in results.items():
+        torch.testing.assert_close(params, results["for_loop"], rtol=1e-5, atol=1e-6, msg=impl)
+    with pytest.raises(ValueError, match="implementation"):
+        OptimConfig(implementation="apex")

@@ -20,3 +20,6 @@ bev_pictures:                   # BEV pictures of validation samples (wandb / te
   num_samples: 4                # samples of the first validation batch
   every_n_epochs: 1             # how often
   score: 0.5                    # class-score threshold of the decoded map / agents drawn
+training_throughput:            # train/samples_per_s each epoch: median over the steps of batch / step wall time
+  _target_: ntt.lit.throughput.TrainingThroughput  # the class
+  warmup: 5                     # steps left out at the start of each epoch (set-up, first batch)

@@ -17,6 +17,7 @@ from typing import Any
 
 import hydra
 import lightning.pytorch as pl
+import torch
 from omegaconf import DictConfig, OmegaConf
 from torch import Tensor, nn
 
@@ -54,6 +55,31 @@ class PlanMetrics(nn.Module):
         return out
 
 
+class EpochMeans:
+    """Sample-weighted epoch means of the training loss keys, kept as one stacked tensor (a
+    single op per step instead of Lightning's per-key accumulation)."""
+
+    def __init__(self):
+        self.keys: list[str] | None = None
+        self.sums: Tensor | None = None
+        self.count = 0
+
+    def update(self, logs: Mapping[str, Tensor], batch_size: int) -> None:
+        if self.keys is None:
+            self.keys = list(logs)
+        elif list(logs) != self.keys:
+            raise ValueError(f"training loss keys changed within an epoch: {self.keys} -> {list(logs)}")
+        values = torch.stack([logs[k] for k in self.keys]) * batch_size
+        self.sums = values if self.sums is None else self.sums + values
+        self.count += batch_size
+
+    def compute_and_reset(self) -> dict[str, Tensor]:
+        """``{key: mean}`` over the samples since the last reset ({} when none)."""
+        out = {} if self.sums is None else dict(zip(self.keys, self.sums / self.count, strict=True))
+        self.keys, self.sums, self.count = None, None, 0
+        return out
+
+
 class NTTLitModule(pl.LightningModule):
     """Trains / evaluates ``model`` (``NTTModel``: ``forward(batch, run_planner) -> dict``).
 
@@ -87,6 +113,7 @@ class NTTLitModule(pl.LightningModule):
         self.save_hyperparameters({"config": config or {}})
         self.metrics = nn.ModuleDict({s: PlanMetrics(**(metric or {})) for s in ("val", "test")})
         self.baseline_metrics = nn.ModuleDict({s: PlanMetrics(**(metric or {})) for s in ("val", "test")})
+        self.train_means = EpochMeans()
 
     @classmethod
     def from_config(cls, cfg: DictConfig | Mapping[str, Any]) -> NTTLitModule:
@@ -114,11 +141,23 @@ class NTTLitModule(pl.LightningModule):
         return self.model(batch, run_planner=self.run_planner)
 
     def training_step(self, batch: dict[str, Tensor], batch_idx: int) -> Tensor:
+        """One optimizer step's loss. Every loss key goes to the loggers as ``train/<key>_step``
+        on the steps the trainer writes logs (``log_every_n_steps``; Lightning drops step values
+        logged in between) and as the epoch mean ``train/<key>`` (sample-weighted) at the end of
+        the epoch; the progress bar shows this step's total as ``loss``."""
         loss, logs = self.objective(self(batch), batch)
         bs = batch["ego_future"].shape[0]
-        self.log_dict({f"train/{k}": v for k, v in logs.items()}, batch_size=bs, on_step=True, on_epoch=True)
-        self.log("train/loss_step", logs["loss"], prog_bar=True, batch_size=bs, logger=False)
+        self.log("loss", logs["loss"], prog_bar=True, batch_size=bs, logger=False)
+        self.train_means.update(logs, bs)
+        every = self.trainer.log_every_n_steps
+        if every and (self.global_step + 1) % every == 0:
+            step_logs = {f"train/{k}_step": v for k, v in logs.items()}
+            self.log_dict(step_logs, batch_size=bs, on_step=True, on_epoch=False)
         return loss
+
+    def on_train_epoch_end(self) -> None:
+        means = self.train_means.compute_and_reset()
+        self.log_dict({f"train/{k}": v for k, v in means.items()}, sync_dist=True)
 
     def _eval_step(self, split: str, batch: dict[str, Tensor]) -> dict[str, Tensor]:
         outputs = self(batch)

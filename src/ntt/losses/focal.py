@@ -33,9 +33,11 @@ def focal_class_cost(logits: Tensor, target: Tensor, alpha: float = 0.25, gamma:
     MapTR "FocalLossCost", on softmax probabilities p = softmax(logits)[q, target[g]]):
     ``alpha (1 - p)^gamma (-log p) - (1 - alpha) p^gamma (-log(1 - p))``.
 
-    logits (Q, C), target (G,) int64. Lower is better.
+    logits (..., Q, C), target (..., G) int64 in [0, C) -> (..., Q, G), the leading dims shared
+    (one sample, or a batch at once). Lower is better.
     """
-    p = logits.softmax(dim=-1)[:, target]  # (Q, G)
+    probs = logits.softmax(dim=-1)
+    p = probs.gather(-1, target.unsqueeze(-2).expand(*probs.shape[:-1], target.shape[-1]))  # (..., Q, G)
     pos = alpha * (1.0 - p) ** gamma * -(p + EPS).log()
     neg = (1.0 - alpha) * p**gamma * -(1.0 - p + EPS).log()
     return pos - neg

@@ -31,22 +31,21 @@ ORDER_KINDS = ("line", "polygon", "directed")
 
 
 def point_orders(kind: str, num_points: int) -> Tensor:
-    """Equivalent point orders (2 P, P) int64 of one element kind, padded by repeating the identity."""
+    """The distinct equivalent point orders (S, P) int64 of one element kind: S = 1 (directed),
+    2 (line) or 2 P (polygon), the identity first."""
     if kind not in ORDER_KINDS:
         raise ValueError(f"unknown point-order kind {kind!r}, expected one of {ORDER_KINDS}")
     idx = torch.arange(num_points)
     if kind == "polygon":
-        shifts = [torch.roll(idx, s) for s in range(num_points)]
-        orders = shifts + [s.flip(0) for s in shifts]
-    else:
-        orders = [idx, idx.flip(0)] if kind == "line" else [idx]
-    orders += [idx] * (2 * num_points - len(orders))
-    return torch.stack(orders)
+        shifts = [torch.roll(idx, -s) for s in range(num_points)]
+        return torch.stack(shifts + [s.flip(0) for s in shifts])
+    return torch.stack([idx, idx.flip(0)] if kind == "line" else [idx])
 
 
-def orders_l1(pred: Tensor, gt_orders: Tensor) -> Tensor:
-    """Mean point L1 (..., S) of predictions (..., P, 2) against GT in S orders (..., S, P, 2)."""
-    return (pred.unsqueeze(-3) - gt_orders).abs().mean(dim=(-1, -2))
+def min_order_l1(pred: Tensor, gt: Tensor, orders: Tensor) -> Tensor:
+    """Mean point L1 (K, Q) of predictions (K, Q, P, 2) against GT (K, P, 2), each GT taken in
+    the best of its equivalent orders (S, P)."""
+    return (pred.unsqueeze(2) - gt[:, None, orders]).abs().mean(dim=(-1, -2)).amin(dim=-1)
 
 
 class MapDetectionLoss(LossTerm):
@@ -87,13 +86,17 @@ class MapDetectionLoss(LossTerm):
         self.no_object_weight = no_object_weight
         self.bev_box = BEVBox(tuple(x_range), tuple(y_range))
 
-    def gt_orders(self, gt_points: Tensor, gt_class: Tensor) -> Tensor:
-        """GT points (G, P, 2) in every equivalent order (G, 2 P, P, 2), by class."""
-        p = gt_points.shape[1]
-        table = torch.stack([point_orders(k, p) for k in self.class_orders]).to(gt_points.device)  # (C, S, P)
-        orders = table[gt_class]  # (G, S, P)
-        g = torch.arange(gt_points.shape[0], device=gt_points.device)[:, None, None]
-        return gt_points[g, orders]
+    def kind_groups(self, gt_class: Tensor, where: Tensor, num_points: int) -> list[tuple[Tensor, Tensor]]:
+        """[(orders (S, P), indices (K, gt_class.dim()) of the entries of ``where`` whose class
+        has that order kind)] for each kind the classes use: an element's cost depends on its kind
+        (classes outside [0, C) must not be in ``where``)."""
+        kinds = list(dict.fromkeys(self.class_orders))
+        kind_of_class = torch.tensor([kinds.index(k) for k in self.class_orders], device=gt_class.device)
+        kind = kind_of_class[gt_class.clamp(0, self.num_classes - 1)]
+        return [
+            (point_orders(k, num_points).to(gt_class.device), (where & (kind == i)).nonzero())
+            for i, k in enumerate(kinds)
+        ]
 
     def forward(self, outputs: dict[str, Tensor], batch: dict[str, Tensor]) -> dict[str, Tensor]:
         logits, pred = outputs["map_logits"], self.bev_box.normalize(outputs["map_points"])
@@ -106,25 +109,27 @@ class MapDetectionLoss(LossTerm):
         if valid_cls.numel() and (valid_cls.min() < 0 or valid_cls.max() >= self.num_classes):
             raise ValueError(f"map_class outside [0, {self.num_classes}): {valid_cls.unique().tolist()}")
         gt_norm = self.bev_box.normalize(gt_pts.to(pred))
+        num_points = pred.shape[-2]
 
-        def cost(b: int, gt_idx: Tensor) -> Tensor:
-            cls = focal_class_cost(logits[b], gt_cls[b, gt_idx], self.alpha, self.gamma)
-            orders = self.gt_orders(gt_norm[b, gt_idx], gt_cls[b, gt_idx])  # (G, S, P, 2)
-            pts = orders_l1(pred[b][:, None], orders[None]).amin(dim=-1)  # (Q, G)
-            return self.cls_weight * cls + self.pts_weight * pts
-
-        assign = batched_assignment(logits.shape[1], gt_mask, cost)
+        with torch.no_grad():  # matching cost (B, Q, G) of the whole batch
+            cls = focal_class_cost(logits, gt_cls.clamp(0, self.num_classes - 1), self.alpha, self.gamma)
+            pts = torch.zeros_like(cls)
+            for orders, idx in self.kind_groups(gt_cls, gt_mask, num_points):
+                b, g = idx[:, 0], idx[:, 1]
+                pts[b, :, g] = min_order_l1(pred[b], gt_norm[b, g], orders)
+            assign = batched_assignment(self.cls_weight * cls + self.pts_weight * pts, gt_mask)
         num_matched = max(int((assign >= 0).sum()), 1)
 
         target = class_targets(assign, gt_cls, self.num_classes)
         weight = no_object_weights(self.num_classes, self.no_object_weight, logits.device)
         cls_loss = softmax_focal_loss(logits, target, self.gamma, weight).sum() / num_matched
 
-        bq = (assign >= 0).nonzero()
+        bq = (assign >= 0).nonzero()  # (K, 2) matched queries
+        b, q = bq[:, 0], bq[:, 1]
+        g = assign[b, q]
         pts_loss = pred.sum() * 0.0  # differentiable zero when nothing is matched
-        if len(bq):
-            b, q = bq[:, 0], bq[:, 1]
-            g = assign[b, q]
-            orders = self.gt_orders(gt_norm[b, g], gt_cls[b, g])  # (K, S, P, 2)
-            pts_loss = orders_l1(pred[b, q], orders).amin(dim=1).sum() / num_matched
+        for orders, idx in self.kind_groups(gt_cls[b, g], torch.ones_like(g, dtype=torch.bool), num_points):
+            k = idx[:, 0]
+            pts_loss = pts_loss + min_order_l1(pred[b[k], q[k]][:, None], gt_norm[b[k], g[k]], orders).sum()
+        pts_loss = pts_loss / num_matched
         return {"map_cls": self.cls_weight * cls_loss, "map_pts": self.pts_weight * pts_loss}

@@ -1,8 +1,9 @@
 """Hungarian matching of decoded queries to ground-truth instances, and the shared agent assignment.
 
 An *assignment* is an int64 tensor (B, Q): for each query the index (into the padded GT axis)
-of the GT instance it is matched to, or -1. Matching runs per sample with
-``scipy.optimize.linear_sum_assignment`` on CPU numpy copies of the detached costs.
+of the GT instance it is matched to, or -1. The costs are computed for the whole
+batch at once; matching runs per sample with ``scipy.optimize.linear_sum_assignment`` on one CPU
+numpy copy of the detached costs.
 
 The agent assignment is computed once per forward and shared by :class:`AgentDetectionLoss` and
 :class:`MotionLoss`: :func:`agent_assignment` caches it in the model outputs under
@@ -12,7 +13,6 @@ the same :class:`AgentMatcher` (whichever runs first computes it).
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,37 +25,27 @@ from ntt.losses.focal import focal_class_cost
 AGENT_MATCH_KEY = "agent_match"
 
 
-def hungarian_match(cost: Tensor) -> tuple[Tensor, Tensor]:
-    """Minimum-cost one-to-one matching of a cost matrix (Q, G).
+def batched_assignment(cost: Tensor, gt_mask: Tensor) -> Tensor:
+    """Assignment (B, Q) int64 (-1 = unmatched) from the batch's costs.
 
-    Returns (query_idx, gt_idx), int64 (min(Q, G),) each, sorted by query. Raises ValueError on
-    a non-finite cost (a NaN prediction would otherwise be matched arbitrarily).
+    cost (B, Q, G) of query q against padded GT g (computed for the whole batch at once; entries
+    of padding GT are ignored); gt_mask (B, G) bool marks valid GT. One CPU copy of the costs,
+    then ``linear_sum_assignment`` per sample on its valid columns. ValueError on a non-finite
+    cost of a valid pair (a NaN prediction would otherwise be matched arbitrarily).
     """
-    c = cost.detach().cpu().double().numpy()
-    if c.size and not np.isfinite(c).all():
-        raise ValueError("matching cost contains NaN or inf (diverged predictions?)")
-    rows, cols = linear_sum_assignment(c)
-    to_long = lambda a: torch.as_tensor(a, dtype=torch.int64, device=cost.device)  # noqa: E731
-    return to_long(rows), to_long(cols)
-
-
-def batched_assignment(
-    num_queries: int, gt_mask: Tensor, sample_cost: Callable[[int, Tensor], Tensor]
-) -> Tensor:
-    """Assignment (B, Q) int64 (-1 = unmatched) from per-sample costs.
-
-    gt_mask (B, G) bool marks valid GT; ``sample_cost(b, gt_idx)`` returns the cost (Q, len(gt_idx))
-    of sample b against its valid GT instances ``gt_idx`` (indices into the padded axis).
-    """
-    assign = torch.full((gt_mask.shape[0], num_queries), -1, dtype=torch.int64, device=gt_mask.device)
-    with torch.no_grad():
-        for b in range(gt_mask.shape[0]):
-            gt_idx = gt_mask[b].nonzero().squeeze(1)
-            if gt_idx.numel() == 0:
-                continue
-            q, g = hungarian_match(sample_cost(b, gt_idx))
-            assign[b, q] = gt_idx[g]
-    return assign
+    b_size, q_size = cost.shape[:2]
+    costs, valid = cost.detach().cpu().double().numpy(), gt_mask.cpu().numpy()
+    assign = np.full((b_size, q_size), -1, dtype=np.int64)
+    for b in range(b_size):
+        gt_idx = np.flatnonzero(valid[b])
+        if gt_idx.size == 0:
+            continue
+        c = costs[b][:, gt_idx]
+        if not np.isfinite(c).all():
+            raise ValueError("matching cost contains NaN or inf (diverged predictions?)")
+        rows, cols = linear_sum_assignment(c)
+        assign[b, rows] = gt_idx[cols]
+    return torch.from_numpy(assign).to(gt_mask.device)
 
 
 def class_targets(assign: Tensor, gt_class: Tensor, no_object: int) -> Tensor:
@@ -90,12 +80,12 @@ class AgentMatcher:
         logits, centre = outputs["agent_logits"], outputs["agent_box"][..., :2]
         gt_centre, gt_class = batch["agent_box"][..., :2], batch["agent_class"]
 
-        def cost(b: int, gt_idx: Tensor) -> Tensor:
-            cls = focal_class_cost(logits[b], gt_class[b, gt_idx], self.alpha, self.gamma)
-            l1 = torch.cdist(centre[b], gt_centre[b, gt_idx].to(centre), p=1)
-            return self.cls_weight * cls + self.centre_weight * l1
-
-        return batched_assignment(logits.shape[1], batch["agent_mask"], cost)
+        mask = batch["agent_mask"]
+        with torch.no_grad():
+            cls = focal_class_cost(logits, gt_class.clamp(0, logits.shape[-1] - 1), self.alpha, self.gamma)
+            l1 = torch.cdist(centre, gt_centre.to(centre), p=1)  # (B, Q, G)
+            cost = self.cls_weight * cls + self.centre_weight * l1
+        return batched_assignment(cost, mask)
 
 
 def agent_assignment(outputs: dict[str, Tensor], batch: dict[str, Tensor], matcher: AgentMatcher) -> Tensor:
