@@ -58,3 +58,18 @@ def test_bad_raster_and_config_raise():
         BEVRasterEncoder()({"raster": torch.zeros(1, 3, 120, 60)})
     with pytest.raises(ValueError):
         BEVRasterEncoder(widths=(32, 64), strides=(2,))
+
+
+def test_channels_last_is_the_same_function_and_gradient():
+    torch.manual_seed(0)
+    nchw, nhwc = BEVRasterEncoder(channels_last=False), BEVRasterEncoder(channels_last=True)
+    nhwc.load_state_dict(nchw.state_dict())  # the weights keep nhwc's layout
+    assert nhwc.stem[0].weight.is_contiguous(memory_format=torch.channels_last)
+    raster = fake_batch(B=3)["raster"]
+    out = {}
+    for name, enc in (("nchw", nchw), ("nhwc", nhwc)):
+        tokens = enc({"raster": raster})["bev_tokens"]
+        tokens.square().mean().backward()
+        out[name] = (tokens.detach(), enc.stem[0].weight.grad.contiguous())
+    torch.testing.assert_close(out["nhwc"][0], out["nchw"][0], rtol=1e-4, atol=1e-5)
+    torch.testing.assert_close(out["nhwc"][1], out["nchw"][1], rtol=1e-4, atol=1e-5)

@@ -12,4 +12,5 @@ forward_y: [-8.0, 8.0]          # forward region grid, lateral extent (m)
 forward_spacing: 4.0            # forward region grid spacing (m)
 x_range: [-10.0, 50.0]          # candidates outside this x range are dropped (m)
 y_range: [-20.0, 20.0]          # candidates outside this y range are dropped (m)
-dedup_resolution: 1.0           # near-duplicate candidates in one cell of this size are merged (m)
+dedup_resolution: 1.5           # near-duplicate candidates in one cell of this size are merged (m; the lateral
+                                # offset: ~30 % fewer candidates than 1.0 m, nearest-to-GT 0.63 vs 0.58 m)

@@ -50,7 +50,8 @@ class CandidateConfig:
         [(2, 44)]; (-8, 8) m sideways), both ends included.
     forward_spacing: grid spacing of the forward region (4.0 m; [2.0]).
     x_range, y_range: candidates outside are dropped ((-10, 50) and (-20, 20) m).
-    dedup_resolution: cell size for merging near-duplicate candidates (1.0 m; [0.5]).
+    dedup_resolution: cell size for merging near-duplicate candidates (1.5 m, the lateral offset;
+        [0.5]).
     """
 
     score_threshold: float = 0.5
@@ -63,7 +64,7 @@ class CandidateConfig:
     forward_spacing: float = 4.0
     x_range: tuple[float, float] = (-10.0, 50.0)
     y_range: tuple[float, float] = (-20.0, 20.0)
-    dedup_resolution: float = 1.0
+    dedup_resolution: float = 1.5
 
     def __post_init__(self) -> None:
         for name in ("lateral_offsets", "forward_x", "forward_y", "x_range", "y_range"):
