@@ -33,7 +33,8 @@ optim:                          # AdamW + linear warm-up + cosine (ntt.lit.optim
   warmup_steps: 500             # optimizer steps of linear warm-up (VAD: 500)
   warmup_ratio: 0.3333333       # warm-up starts at this fraction of lr (VAD: 1/3)
   min_lr_ratio: 1.0e-3          # the cosine ends at this fraction of lr
-  implementation: fused         # AdamW kernel: fused (one kernel, CPU and CUDA) | foreach | for_loop (reference)
+  implementation: auto          # AdamW kernel: fused (one kernel) | foreach | for_loop (reference) | auto: fused,
+                                # or foreach under mixed precision with clipping (Lightning refuses fused there)
 
 metric:                         # planning metrics (ntt.metrics.planning); ego box placed on each waypoint
   ego_length: 4.084             # ego box length (m, nuScenes ego)

@@ -207,6 +207,42 @@ def test_nav_path_of_another_length_stops_the_step(data_root, tmp_path):
         module(batch)
 
 
+def test_ddp_on_two_cpu_processes_gives_the_single_process_test_metrics(data_root, perception_run, tmp_path):
+    """trainer=ddp (2 CPU processes, gloo) through the real CLI: testing one set of weights over
+    the test split sharded between the processes gives the single-process metrics (the metric
+    states are summed over processes). 8 test samples, batch 2: 4 batches, or 2 per process."""
+    _, run_dir, _ = perception_run
+    common = [
+        str(Path(sys.executable).with_name("ntt-train")),
+        "experiment=table1_ntt",  # the planner's weights are the seeded initialisation in both runs
+        f"init_from={run_dir / 'checkpoints' / 'last.ckpt'}",
+        "train=false",
+        "test=true",
+        *tiny(data_root, tmp_path),
+        "trainer.limit_test_batches=1.0",
+    ]
+    rows = {}
+    for name, extra in {
+        "single": ["trainer=cpu"],
+        "ddp": [
+            "trainer=ddp",
+            "trainer.accelerator=cpu",
+            "trainer.devices=2",
+            "trainer.precision=32-true",
+            "trainer.sync_batchnorm=false",
+        ],
+    }.items():
+        proc = subprocess.run([*common, *extra, f"name={name}"], capture_output=True, text=True, timeout=600)
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        rows[name] = next(csv.DictReader((tmp_path / "train" / f"{name}_seed0" / "results.csv").open()))
+    keys = [k for k in rows["single"] if k.startswith("test/") and ("l2_" in k or "col_" in k)]
+    assert "test/l2_avg" in keys and "test/const_vel/l2_avg" in keys
+    # each process saw its own half: the summed count is the split's, not twice it
+    assert float(rows["single"]["test/samples"]) == float(rows["ddp"]["test/samples"]) == 8
+    for k in keys:
+        assert float(rows["ddp"][k]) == pytest.approx(float(rows["single"][k]), rel=1e-4, abs=1e-4), k
+
+
 def test_multirun_cli_two_jobs_own_dirs_and_one_results_table(data_root, tmp_path):
     cmd = [
         str(Path(sys.executable).with_name("ntt-train")),
@@ -305,3 +341,21 @@ def test_adamw_implementations_give_the_reference_update():
         torch.testing.assert_close(params, results["for_loop"], rtol=1e-5, atol=1e-6, msg=impl)
     with pytest.raises(ValueError, match="implementation"):
         OptimConfig(implementation="apex")
+
+
+def test_auto_adamw_kernel_avoids_fused_under_mixed_precision_with_clipping():
+    from ntt.lit.optim import resolve_implementation
+
+    assert resolve_implementation("auto", "32-true", 35.0) == "fused"
+    assert resolve_implementation("auto", "bf16-mixed", None) == "fused"
+    assert resolve_implementation("auto", "bf16-mixed", 35.0) == "foreach"
+    assert resolve_implementation("auto", "16-mixed", 35.0) == "foreach"
+    assert resolve_implementation("for_loop", "bf16-mixed", 35.0) == "for_loop"
+
+
+def test_fast_dev_run_in_bf16_mixed_precision_with_clipping(data_root, tmp_path):
+    """conf/trainer/gpu.yaml's precision with the CPU trainer: the default AdamW kernel must work
+    with gradient clipping there (Lightning refuses a fused AdamW under mixed precision)."""
+    cfg = compose_train(data_root, tmp_path, "debug=fast_dev_run", "trainer.precision=bf16-mixed")
+    assert cfg.trainer.gradient_clip_val > 0 and cfg.optim.implementation == "auto"
+    assert torch.isfinite(torch.tensor(train(cfg)["train/loss"]))

@@ -203,7 +203,8 @@ class EvalSuite(nn.Module):
                 perception.update(metric.compute())  # keys "<subset>/<metric>"
         out: dict[str, float] = {}
         for name, g in self.groups.items():
-            values: dict[str, Tensor | float] = dict(_l2_keys(g["l2"].compute()))
+            l2 = g["l2"].compute()
+            values: dict[str, Tensor | float] = dict(_l2_keys(l2))
             for mode in self.collision_modes:
                 values.update(
                     {k.replace("col_", f"col_{mode}_", 1): v for k, v in g[f"col_{mode}"].compute().items()}
@@ -213,7 +214,7 @@ class EvalSuite(nn.Module):
             if "target" in g and g["target"].update_count > 0:
                 values.update(g["target"].compute())
             values.update({k.split("/", 1)[1]: v for k, v in perception.items() if k.startswith(f"{name}/")})
-            values["n"] = g["l2"].count
+            values["n"] = l2["samples"]  # from compute(): summed over processes
             out.update({f"{name}/{k}": float(v) for k, v in values.items()})
         return out
 

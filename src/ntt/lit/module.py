@@ -48,6 +48,8 @@ class PlanMetrics(nn.Module):
             col.update(plan, gt, mask, *agents, where=where)
 
     def compute_and_reset(self) -> dict[str, Tensor]:
+        """L2 and collision keys, plus ``samples``: the number of samples (all processes) the L2
+        is averaged over (those with a full GT future); the same under ``turn/``."""
         out = {**self.l2.compute(), **self.col.compute()}
         out.update({f"turn/{k}": v for k, v in {**self.l2_turn.compute(), **self.col_turn.compute()}.items()})
         for m in (self.l2, self.l2_turn, self.col, self.col_turn):
@@ -160,7 +162,9 @@ class NTTLitModule(pl.LightningModule):
         self.log_dict({f"train/{k}": v for k, v in means.items()}, sync_dist=True)
 
     def _eval_step(self, split: str, batch: dict[str, Tensor]) -> dict[str, Tensor]:
-        outputs = self(batch)
+        """Objective, planning metrics, and the outputs for callbacks, all in float32 (under mixed
+        precision some outputs come out in bf16 / fp16; metrics and pictures work in float32)."""
+        outputs = {k: v.float() if v.is_floating_point() else v for k, v in self(batch).items()}
         _, logs = self.objective(outputs, batch)
         bs = batch["ego_future"].shape[0]
         self.log_dict({f"{split}/{k}": v for k, v in logs.items()}, batch_size=bs, sync_dist=True)
@@ -177,10 +181,12 @@ class NTTLitModule(pl.LightningModule):
 
     def _log_metrics(self, split: str) -> None:
         if self.run_planner:
+            # compute() already reduces the metric states over processes: every rank logs the same
+            # value, and sync_dist (a mean of equal values) only keeps Lightning's check quiet
             values = self.metrics[split].compute_and_reset()
-            self.log_dict({f"{split}/{k}": v for k, v in values.items()}, prog_bar=False)
+            self.log_dict({f"{split}/{k}": v for k, v in values.items()}, sync_dist=True)
             values = self.baseline_metrics[split].compute_and_reset()
-            self.log_dict({f"{split}/{BASELINE}/{k}": v for k, v in values.items()}, prog_bar=False)
+            self.log_dict({f"{split}/{BASELINE}/{k}": v for k, v in values.items()}, sync_dist=True)
 
     def on_validation_epoch_end(self) -> None:
         self._log_metrics("val")
@@ -189,6 +195,8 @@ class NTTLitModule(pl.LightningModule):
         self._log_metrics("test")
 
     def configure_optimizers(self) -> dict[str, Any]:
-        total = int(self.trainer.estimated_stepping_batches)
-        opt, sched = build_optimizer(self, self.optim_cfg, total)
+        trainer = self.trainer
+        total = int(trainer.estimated_stepping_batches)
+        clip = trainer.gradient_clip_val
+        opt, sched = build_optimizer(self, self.optim_cfg, total, trainer.precision, clip)
         return {"optimizer": opt, "lr_scheduler": {"scheduler": sched, "interval": "step", "name": "lr"}}

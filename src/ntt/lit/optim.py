@@ -23,7 +23,9 @@ class OptimConfig:
     min_lr_ratio: the cosine ends at ``min_lr_ratio * lr`` after the last training step;
     implementation: torch's AdamW kernel, ``fused`` (one kernel over all parameters, CPU and CUDA;
     ~6x faster than ``for_loop`` for the CPU default's ~300 small tensors), ``foreach`` or
-    ``for_loop`` (the reference); the same update up to float rounding."""
+    ``for_loop`` (the reference); the same update up to float rounding. ``auto``: fused, except
+    under mixed precision with gradient clipping, which Lightning refuses for a fused optimizer
+    (it unscales gradients inside its step): foreach there (:func:`resolve_implementation`)."""
 
     lr: float = 1e-4
     weight_decay: float = 0.01
@@ -31,7 +33,7 @@ class OptimConfig:
     warmup_steps: int = 500
     warmup_ratio: float = 1.0 / 3.0
     min_lr_ratio: float = 1e-3
-    implementation: str = "fused"
+    implementation: str = "auto"
 
     def __post_init__(self) -> None:
         if self.lr <= 0 or self.weight_decay < 0 or self.warmup_steps < 0:
@@ -41,9 +43,10 @@ class OptimConfig:
             )
         if not (0 < self.warmup_ratio <= 1 and 0 <= self.min_lr_ratio <= 1):
             raise ValueError("optim: warmup_ratio must be in (0, 1] and min_lr_ratio in [0, 1]")
-        if self.implementation not in IMPLEMENTATIONS:
+        if self.implementation not in (*IMPLEMENTATIONS, "auto"):
             raise ValueError(
-                f"optim.implementation must be one of {sorted(IMPLEMENTATIONS)}, got {self.implementation!r}"
+                f"optim.implementation must be auto or one of {sorted(IMPLEMENTATIONS)}, "
+                f"got {self.implementation!r}"
             )
         self.betas = tuple(self.betas)
 
@@ -57,16 +60,29 @@ def lr_factor(step: int, total_steps: int, cfg: OptimConfig) -> float:
     return cfg.min_lr_ratio + (1.0 - cfg.min_lr_ratio) * 0.5 * (1.0 + math.cos(math.pi * progress))
 
 
+def resolve_implementation(implementation: str, precision: str = "32-true", clip: float | None = None) -> str:
+    """The AdamW kernel ``implementation`` stands for under the trainer's ``precision`` and
+    ``gradient_clip_val`` (``auto``: fused unless mixed precision meets clipping; see OptimConfig)."""
+    if implementation != "auto":
+        return implementation
+    return "foreach" if "mixed" in str(precision) and clip else "fused"
+
+
 def build_optimizer(
-    model: nn.Module, cfg: OptimConfig, total_steps: int
+    model: nn.Module,
+    cfg: OptimConfig,
+    total_steps: int,
+    precision: str = "32-true",
+    clip: float | None = None,
 ) -> tuple[torch.optim.Optimizer, torch.optim.lr_scheduler.LambdaLR]:
-    """AdamW over the trainable parameters of ``model`` and its per-step warm-up + cosine schedule.
+    """AdamW over the trainable parameters of ``model`` and its per-step warm-up + cosine schedule;
+    ``precision`` / ``clip``: the trainer's, for ``implementation: auto``.
 
     Parameters whose ``.grad`` stays ``None`` (modules whose loss weight is 0) are skipped by
     AdamW, so they are neither updated nor decayed.
     """
     params = [p for p in model.parameters() if p.requires_grad]
-    kernel = IMPLEMENTATIONS[cfg.implementation]
+    kernel = IMPLEMENTATIONS[resolve_implementation(cfg.implementation, precision, clip)]
     opt = torch.optim.AdamW(params, lr=cfg.lr, weight_decay=cfg.weight_decay, betas=cfg.betas, **kernel)
 
     def factor(step: int) -> float:

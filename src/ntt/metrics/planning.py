@@ -118,9 +118,9 @@ def ego_agent_collisions(
 
 
 class PlanL2(Metric):
-    """L2 error (m) of the plan, ``l2_{1,2,3}s`` + ``l2_avg`` (average up to t, ST-P3 / VAD) and
-    ``l2_at_{1,2,3}s`` (at t, UniAD). ``update(plan (B, 6, 2), gt (B, 6, >=2), gt_mask (B, 6),
-    where (B,) bool | None)``."""
+    """L2 error (m) of the plan, ``l2_{1,2,3}s`` + ``l2_avg`` (average up to t, ST-P3 / VAD),
+    ``l2_at_{1,2,3}s`` (at t, UniAD) and ``samples`` (the count they average over).
+    ``update(plan (B, 6, 2), gt (B, 6, >=2), gt_mask (B, 6), where (B,) bool | None)``."""
 
     full_state_update = False
 
@@ -145,6 +145,7 @@ class PlanL2(Metric):
         out = {f"l2_{h}s": (self.sum_upto[i] / c).float() for i, h in enumerate(HORIZONS_S)}
         out["l2_avg"] = torch.stack([out[f"l2_{h}s"] for h in HORIZONS_S]).mean()
         out.update({f"l2_at_{h}s": (self.sum_at[i] / c).float() for i, h in enumerate(HORIZONS_S)})
+        out["samples"] = self.count.float()  # read here: compute() sees the states summed over processes
         return out
 
 
