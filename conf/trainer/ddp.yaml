@@ -1,4 +1,6 @@
 # Lightning Trainer with DistributedDataParallel over every visible GPU (paper: 4 GPUs, batch 1 each).
+# On CPU processes (gloo; what tests/test_train.py runs): trainer=ddp trainer.accelerator=cpu
+# trainer.devices=2 trainer.precision=32-true trainer.sync_batchnorm=false (SyncBatchNorm is GPU-only).
 defaults:                       # composition order (later entries override earlier ones)
   - gpu                         # start from conf/trainer/gpu.yaml
   - _self_
