@@ -38,6 +38,8 @@ def test_markdown_table_rows_columns_and_subsets():
     assert "| ntt | 5.00 ± 1.41 | 2 |" in turning and "| const_vel | – | 1 |" in turning
     by_subset = subset_table(runs, "l2_1s", ["all", "turning"])
     assert "| ntt | 2.00 ± 1.41 | 5.00 ± 1.41 | 2 |" in by_subset
+    counts = markdown_table({"ntt": [{"all/n": 384.0}]}, [Column("n", "samples", digits=0)], digits=3)
+    assert "| ntt | 384 | 1 |" in counts  # a column's own decimals
 
 
 def test_long_csv_has_one_row_per_value(tmp_path):

@@ -38,7 +38,7 @@ MAIN = [*horizon_columns("l2_stp3", "L2", "m"), *horizon_columns("col_box", "col
 MAIN += [
     Column("col_vad_avg", "col vad avg (%)"),
     Column("l2_uniad_avg", "L2@t avg (m)"),
-    Column("n", "samples"),
+    Column("n", "samples", digits=0),
 ]
 
 

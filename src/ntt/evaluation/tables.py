@@ -23,11 +23,12 @@ Runs = Mapping[str, Sequence[Mapping[str, float]]]  # planner -> one metrics dic
 @dataclass(frozen=True)
 class Column:
     """One table column: the metric key (without the subset), its header and, optionally, the
-    subset it reads (None: the table's subset)."""
+    subset it reads (None: the table's subset) and its decimals (None: the table's)."""
 
     key: str
     header: str
     subset: str | None = None
+    digits: int | None = None
 
 
 def horizon_columns(metric: str, name: str, unit: str) -> list[Column]:
@@ -61,8 +62,13 @@ def markdown_table(
     head = f"| {first} | " + " | ".join(c.header for c in columns) + " | runs |"
     lines = [head, "|---" * (len(columns) + 2) + "|"]
     for planner, metrics in runs.items():
-        keys = [f"{c.subset or subset}/{c.key}" for c in columns]
-        cells = [format_cell(*mean_std([m.get(k, math.nan) for m in metrics]), digits) for k in keys]
+        cells = [
+            format_cell(
+                *mean_std([m.get(f"{c.subset or subset}/{c.key}", math.nan) for m in metrics]),
+                digits if c.digits is None else c.digits,
+            )
+            for c in columns
+        ]
         lines.append(f"| {planner} | " + " | ".join(cells) + f" | {len(metrics)} |")
     return "\n".join(lines) + "\n"
 
