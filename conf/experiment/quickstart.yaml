@@ -19,4 +19,4 @@ model:                          # model keys (conf/model)
                                   # see its own speed (val L2 avg 3.5 m after 2 epochs vs 1.4 m with it); its
                                   # MLP is new in stage 2 (init_from lists its keys as missing)
 trainer:                        # lightning Trainer arguments (conf/trainer)
-  max_epochs: 4                   # stage-2 epochs
+  max_epochs: 6                   # stage-2 epochs

@@ -14,15 +14,16 @@ data:                           # data-set / DataModule keys (conf/data/procedur
   num_train: 64                   # train scenarios (20 s, 32 key-frame samples each: 2048 samples)
   num_val: 8                      # validation scenarios (choose checkpoints / settings on these)
   num_test: 12                    # test scenarios (held-out town style; reported, never tuned on)
-  batch_size: 16                  # samples per batch
+  batch_size: 32                  # samples per batch (32 with 3 + 6 epochs beat 16 with 2 + 4 on val L2, 0.84
+                                  # vs 0.91 m, in about the same time: docs/benchmarks.md)
   num_workers: 0                  # load in the main process: loading is ~10x faster than a step, and a
                                   # worker would take a core from the 2 the training step uses
 trainer:                        # lightning Trainer arguments (conf/trainer)
-  max_epochs: 2                   # stage-1 epochs (perception gets the rest of its training in stage 2)
+  max_epochs: 3                   # stage-1 epochs (perception gets the rest of its training in stage 2)
   log_every_n_steps: 10           # logging interval (optimizer steps)
 optim:                          # AdamW + warm-up + cosine (OptimConfig)
   lr: 1.0e-3                      # 10x the paper's 1e-4 (which is for 60 epochs): a short run needs bigger steps
-  warmup_steps: 50                # linear warm-up over the first ~0.4 epoch (VAD: 500 of a much longer run)
+  warmup_steps: 25                # linear warm-up over the first ~0.4 epoch (VAD: 500 of a much longer run)
 callbacks:                      # callbacks (conf/callbacks/default.yaml)
   bev_pictures:                 # BEV pictures of validation samples
     num_samples: 2                # two pictures per epoch (default 4; fewer keep validation short)
