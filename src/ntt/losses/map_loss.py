@@ -16,6 +16,7 @@ Defaults follow MapTR (cls 2.0, pts 5.0).
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 
 import torch
@@ -30,9 +31,10 @@ from ntt.model.layers import BEVBox
 ORDER_KINDS = ("line", "polygon", "directed")
 
 
+@functools.cache
 def point_orders(kind: str, num_points: int) -> Tensor:
     """The distinct equivalent point orders (S, P) int64 of one element kind: S = 1 (directed),
-    2 (line) or 2 P (polygon), the identity first."""
+    2 (line) or 2 P (polygon), the identity first (built once per kind and P; read-only)."""
     if kind not in ORDER_KINDS:
         raise ValueError(f"unknown point-order kind {kind!r}, expected one of {ORDER_KINDS}")
     idx = torch.arange(num_points)
