@@ -2,9 +2,12 @@
 #   ntt-eval ckpt_path=logs/train/quickstart_seed0/checkpoints/last.ckpt
 #   ntt-eval ckpt_path=<perception ckpt> planner=nav_follow        # a rule-based planner on its perception
 #   ntt-eval ckpt_path=... perturbation.lateral_m=5                 # a wrong navigation path at test time
+#   ntt-eval ckpt_path=... data=scenarionet data.dir=<pkl folder>   # another data set (conf/data group)
+# The checkpoint's saved config may name only ntt classes (checked before anything is built).
 defaults:                       # composition order (later entries override earlier ones)
   - paths: default              # where logs live (conf/paths)
   - hydra: default              # run directory layout (conf/hydra)
+  - data: null                  # null: the checkpoint's data config; data=<conf/data name> replaces it
   - _self_
 
 task_name: eval                 # first level of the run directory
@@ -14,7 +17,11 @@ seed: 0                         # seed_everything before evaluation
 run_name: ${name}_seed${seed}   # run directory name (deterministic)
 split: test                     # the split to evaluate: test or val
 planner: null                   # null: the checkpoint's planner; a conf/model/planner name swaps it in (e.g. const_vel)
-overrides: {}                   # keys merged over the saved run config, e.g. {data: {batch_size: 2, num_workers: 0}}
+allow_untrained_planner: false  # true: run a learnt planner the checkpoint did not train (perception checkpoint,
+                                # or planner=<other learnt planner>); false: refuse it (rule-based ones always run)
+batch_size: null                # samples per batch (null: the data config's)
+num_workers: null               # DataLoader worker processes (null: the data config's)
+overrides: {}                   # keys merged over the run config (after data), e.g. +overrides.metric.ego_width=2
 device: cpu                     # torch device of the evaluation (cpu, cuda, cuda:1)
 limit_batches: null             # evaluate only the first N batches (null: the whole split)
 progress: true                  # rich progress bar over batches

@@ -13,6 +13,7 @@ ckpt_path: ???                  # the checkpoint to draw (required)
 planner: null                   # null: its trained planner; a conf/model/planner name replaces it (const_vel ...)
 compare_ckpt: null              # a second checkpoint: side_by_side_<idx>.png of the same samples
 compare_planner: null           # planner of the second model (null: its own); alone, compares ckpt_path with it
+allow_untrained_planner: false  # true: draw a learnt planner the checkpoint did not train (as in ntt-eval)
 names: null                     # [name A, name B] of the two models in the pictures (null: planner + run dir)
 name: viz                       # names the run directory (with the seed)
 seed: 0                         # seed_everything before the pictures

@@ -2,9 +2,13 @@
 
     ntt-eval ckpt_path=logs/train/quickstart_seed0/checkpoints/last.ckpt
     ntt-eval ckpt_path=... split=val planner=const_vel perturbation.lateral_m=2
+    ntt-eval ckpt_path=... data=scenarionet data.dir=/path/to/pkls batch_size=8
 
-The checkpoint's config (its only hyperparameter) rebuilds the model and the data; the weights
-load strictly (``planner=`` swaps in another planner: see :mod:`ntt.evaluation.loading`). The loop
+The checkpoint's config (its only hyperparameter, checked to name only ``ntt`` classes) rebuilds
+the model and the data; the weights load strictly (``planner=`` swaps in another planner, and a
+planner the checkpoint did not train is refused: see :mod:`ntt.evaluation.loading`). Choosing a
+data group (``data=<conf/data name>``, then its keys as ``data.<key>=``) evaluates on that data
+set instead of the checkpoint's; ``batch_size`` / ``num_workers`` override either. The loop
 is :func:`ntt.evaluation.runner.evaluate`: every metric of :class:`~ntt.evaluation.suite.EvalSuite`
 on every subset, for the model and for the constant-velocity reference on the same samples.
 Written to this run's directory (``logs/eval/<name>_seed<seed>``): ``metrics.json`` (every value),
@@ -23,6 +27,7 @@ import hydra
 import lightning.pytorch as pl
 from omegaconf import DictConfig, OmegaConf
 
+from ntt.cli.errors import user_errors
 from ntt.evaluation.loading import load_module
 from ntt.evaluation.nav_perturb import NavPerturbation
 from ntt.evaluation.runner import MODEL
@@ -46,6 +51,14 @@ def planner_name(cfg: DictConfig, swapped: str | None) -> str:
     return swapped or str(OmegaConf.select(cfg, "model.planner._target_", default="plan")).rsplit(".", 1)[-1]
 
 
+def loader_overrides(cfg: DictConfig) -> dict:
+    """``cfg.overrides`` with the ``batch_size`` / ``num_workers`` keys that are set merged into its
+    ``data`` section."""
+    loader = {k: cfg[k] for k in ("batch_size", "num_workers") if cfg.get(k) is not None}
+    base = OmegaConf.create(OmegaConf.to_container(cfg.overrides, resolve=True))
+    return OmegaConf.to_container(OmegaConf.merge(base, {"data": loader} if loader else {}))
+
+
 def evaluate(cfg: DictConfig) -> dict[str, float]:
     """Load ``cfg.ckpt_path``, run the suite on ``cfg.split``; save and return the metrics
     ``<split>/<subset>/<metric>`` (the const_vel reference: ``<split>/const_vel/<subset>/<metric>``)."""
@@ -53,7 +66,11 @@ def evaluate(cfg: DictConfig) -> dict[str, float]:
         raise ValueError(f"split must be one of {SPLITS}, got {cfg.split!r}")
     pl.seed_everything(int(cfg.seed), workers=True)
     module, run_cfg = load_module(
-        cfg.ckpt_path, planner=cfg.planner, overrides=OmegaConf.to_container(cfg.overrides)
+        cfg.ckpt_path,
+        planner=cfg.planner,
+        overrides=loader_overrides(cfg),
+        data=OmegaConf.to_container(cfg.data, resolve=True) if cfg.get("data") is not None else None,
+        allow_untrained_planner=bool(cfg.allow_untrained_planner),
     )
     datamodule = hydra.utils.instantiate(run_cfg.data)
     datamodule.prepare_data()
@@ -101,7 +118,8 @@ def evaluate(cfg: DictConfig) -> dict[str, float]:
 
 @hydra.main(config_path=str(conf_dir()), config_name="eval", version_base="1.3")
 def main(cfg: DictConfig) -> None:
-    evaluate(cfg)
+    with user_errors("ntt-eval"):
+        evaluate(cfg)
 
 
 if __name__ == "__main__":

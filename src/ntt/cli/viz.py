@@ -26,6 +26,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from rich.progress import track
 
+from ntt.cli.errors import user_errors
 from ntt.evaluation.loading import load_module
 from ntt.paths import conf_dir
 from ntt.viz.figures import plan_figure, side_by_side, worst_grid
@@ -82,11 +83,16 @@ def visualize(cfg: DictConfig) -> list[Path]:
     pl.seed_everything(int(cfg.seed), workers=True)
     device = pick_device(str(cfg.device))
     overrides = OmegaConf.to_container(cfg.overrides, resolve=True)
-    module, run_cfg = load_module(cfg.ckpt_path, planner=cfg.planner, overrides=overrides)
+    allow = bool(cfg.allow_untrained_planner)
+    module, run_cfg = load_module(
+        cfg.ckpt_path, planner=cfg.planner, overrides=overrides, allow_untrained_planner=allow
+    )
     models = [(model_name(run_cfg, cfg.ckpt_path, cfg.planner), module.to(device))]
     if cfg.compare_ckpt is not None or cfg.compare_planner is not None:
         ckpt_b = cfg.compare_ckpt or cfg.ckpt_path
-        module_b, cfg_b = load_module(ckpt_b, planner=cfg.compare_planner, overrides=overrides)
+        module_b, cfg_b = load_module(
+            ckpt_b, planner=cfg.compare_planner, overrides=overrides, allow_untrained_planner=allow
+        )
         models.append((model_name(cfg_b, ckpt_b, cfg.compare_planner), module_b.to(device)))
     if cfg.names is not None:
         if len(cfg.names) != len(models):
@@ -186,7 +192,8 @@ def _log_wandb(cfg: DictConfig, paths: list[Path]) -> None:
 
 @hydra.main(config_path=str(conf_dir()), config_name="viz", version_base="1.3")
 def main(cfg: DictConfig) -> None:
-    visualize(cfg)
+    with user_errors("ntt-viz"):
+        visualize(cfg)
 
 
 if __name__ == "__main__":

@@ -10,6 +10,8 @@
 from __future__ import annotations
 
 import logging
+import pickle
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -32,12 +34,42 @@ class InitReport:
     mismatched: list[str] = field(default_factory=list)
 
 
+class CheckpointError(ValueError):
+    """A file that is not a usable checkpoint; ``str(err)`` starts with the file's path."""
+
+
 def read_checkpoint(path: str | Path) -> dict:
-    """``torch.load`` a Lightning checkpoint on CPU with ``weights_only=True``; ValueError if absent."""
+    """``torch.load`` a Lightning checkpoint on CPU with ``weights_only=True`` (tensors and plain
+    values only: nothing of the file is executed). CheckpointError naming ``path`` when it is
+    missing, a directory, not a torch file (text, truncated, holding other Python objects) or a
+    torch file without a ``state_dict`` mapping."""
     path = Path(path)
+    if path.is_dir():
+        inside = [p for p in (path / "checkpoints" / LAST, path / LAST) if p.is_file()]
+        hint = f" (did you mean {inside[0]}?)" if inside else ""
+        raise CheckpointError(f"{path}: is a directory, not a checkpoint file{hint}")
     if not path.is_file():
-        raise ValueError(f"checkpoint not found: {path}")
-    return torch.load(path, map_location="cpu", weights_only=True)
+        raise CheckpointError(f"{path}: checkpoint not found")
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as err:
+        if "weights only" not in str(err).lower():
+            raise CheckpointError(f"{path}: not a torch checkpoint ({_first_line(err)})") from err
+        raise CheckpointError(
+            f"{path}: holds Python objects other than tensors and plain values; checkpoints are "
+            "loaded with weights_only=True, so this is not a checkpoint of ntt-train (refused)"
+        ) from err
+    except Exception as err:  # noqa: BLE001  (torch raises KeyError, EOFError, RuntimeError ... for junk)
+        raise CheckpointError(
+            f"{path}: not a torch checkpoint, or a truncated one ({type(err).__name__}: {_first_line(err)})"
+        ) from err
+    if not isinstance(ckpt, dict) or not isinstance(ckpt.get("state_dict"), Mapping):
+        raise CheckpointError(f"{path}: a torch file without a state_dict: not a Lightning checkpoint")
+    return ckpt
+
+
+def _first_line(err: BaseException) -> str:
+    return (str(err).strip().splitlines() or [""])[0][:200]
 
 
 def init_from(module: nn.Module, path: str | Path) -> InitReport:
