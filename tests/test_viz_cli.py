@@ -1,5 +1,4 @@
-"""``ntt-viz`` end to end through a subprocess on a tiny end-to-end checkpoint trained here (the
-tiny data / model / training overrides of test_train.py)."""
+"""``ntt-viz`` end to end through a subprocess on the tiny end-to-end checkpoint of conftest.py."""
 
 from __future__ import annotations
 
@@ -11,18 +10,6 @@ from pathlib import Path
 
 import matplotlib.image as mpimg
 import numpy as np
-import pytest
-from test_train import compose_train
-
-from ntt.cli.train import train
-
-
-@pytest.fixture(scope="module")
-def tiny_ckpt(tmp_path_factory) -> Path:
-    data_root, log_dir = tmp_path_factory.mktemp("data"), tmp_path_factory.mktemp("logs")
-    cfg = compose_train(data_root, log_dir, "stage=e2e", "callbacks.bev_pictures.num_samples=0")
-    train(cfg)
-    return Path(cfg.paths.output_dir) / "checkpoints" / "last.ckpt"
 
 
 def _check_picture(path: Path) -> None:
@@ -31,12 +18,12 @@ def _check_picture(path: Path) -> None:
     assert img.std() > 0.05 and len(np.unique(img.reshape(-1, 3), axis=0)) > 50, path  # a real drawing
 
 
-def test_ntt_viz_writes_samples_side_by_side_and_worst_grids(tiny_ckpt, tmp_path):
+def test_ntt_viz_writes_samples_side_by_side_and_worst_grids(e2e_ckpt, tmp_path):
     out = tmp_path / "viz"
     cmd = [
         str(Path(sys.executable).with_name("ntt-viz")),
-        f"ckpt_path={tiny_ckpt}",
-        f"compare_ckpt={tiny_ckpt}",
+        f"ckpt_path={e2e_ckpt}",
+        f"compare_ckpt={e2e_ckpt}",
         "names=[ntt_a,ntt_b]",
         "split=val",
         "num_samples=2",

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import logging
 import pickle
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -53,11 +54,12 @@ def read_checkpoint(path: str | Path) -> dict:
     try:
         ckpt = torch.load(path, map_location="cpu", weights_only=True)
     except pickle.UnpicklingError as err:
-        if "weights only" not in str(err).lower():
-            raise CheckpointError(f"{path}: not a torch checkpoint ({_first_line(err)})") from err
+        refused = re.search(r"Unsupported global: GLOBAL (\S+)", str(err))
+        if refused is None:
+            raise CheckpointError(f"{path}: not a torch checkpoint (the unpickler stopped at junk)") from err
         raise CheckpointError(
-            f"{path}: holds Python objects other than tensors and plain values; checkpoints are "
-            "loaded with weights_only=True, so this is not a checkpoint of ntt-train (refused)"
+            f"{path}: holds a Python object ({refused.group(1)}) beyond tensors and plain values; "
+            "checkpoints are loaded with weights_only=True, not one of ntt-train (refused)"
         ) from err
     except Exception as err:  # noqa: BLE001  (torch raises KeyError, EOFError, RuntimeError ... for junk)
         raise CheckpointError(

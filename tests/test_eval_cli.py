@@ -1,0 +1,100 @@
+"""``ntt-eval`` (and ``ntt-viz``) as a user runs them: another data set by its conf/data group,
+and user mistakes ending in one line naming the file, exit status 1, no traceback."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from ntt.cli import eval as eval_cli
+from ntt.cli import viz as viz_cli
+
+EVAL = str(Path(sys.executable).with_name("ntt-eval"))
+REAL = Path(os.environ.get("NTT_SHARED_DATA", Path(__file__).resolve().parents[1] / ".." / "shared" / "data"))
+REAL_DIR = REAL / "scenarionet_nuscenes_mini"
+TINY_PROCEDURAL = [
+    "data.num_train=1",
+    "data.num_val=1",
+    "data.num_test=1",
+    "data.traffic.duration_s=8",
+    "data.workers=1",
+]
+
+
+def _eval(tmp_path: Path, *args: str) -> tuple[subprocess.CompletedProcess, Path]:
+    out = tmp_path / "eval"
+    cmd = [EVAL, *args, f"paths.output_dir={out}", f"paths.log_dir={tmp_path / 'logs'}", "progress=false"]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=300), out
+
+
+def _samples(out: Path) -> int:
+    return int(json.loads((out / "metrics.json").read_text())["model"]["all/n"])
+
+
+def test_a_data_group_replaces_the_checkpoints_data(e2e_ckpt, tmp_path):
+    """Through the console script: ``data=procedural`` + its keys, another data set than the
+    checkpoint's, built in this run's ``paths.data_dir``."""
+    data_dir = tmp_path / "data"
+    proc, out = _eval(
+        tmp_path,
+        f"ckpt_path={e2e_ckpt}",
+        "data=procedural",
+        "data.name=other_towns",
+        "data.seed_base.test=5000000",
+        *TINY_PROCEDURAL,
+        f"paths.data_dir={data_dir}",
+        "batch_size=2",
+        "num_workers=0",
+        "limit_batches=1",
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert [p.name.split("-")[0] for p in data_dir.iterdir()] == ["other_towns"]  # built and read here
+    assert _samples(out) == 2  # one batch of batch_size=2
+
+
+@pytest.mark.skipif(not REAL_DIR.is_dir(), reason=f"no ScenarioNet scenes in {REAL_DIR}")
+def test_the_real_scenarionet_scenes_by_data_group(e2e_ckpt, monkeypatch, tmp_path):
+    data_dir, out = tmp_path / "data", tmp_path / "eval"
+    args = [f"ckpt_path={e2e_ckpt}", "data=scenarionet", f"data.dir={REAL_DIR}", "data.workers=1"]
+    args += [f"paths.data_dir={data_dir}", f"paths.output_dir={out}", "batch_size=4", "num_workers=0"]
+    assert _main(eval_cli, monkeypatch, tmp_path, *args, "limit_batches=2", "progress=false") is None
+    assert [p.name.split("-")[0] for p in data_dir.iterdir()] == ["scenarionet"]
+    assert _samples(out) == 8
+
+
+def test_a_file_that_is_not_a_checkpoint_ends_in_one_line(monkeypatch, tmp_path):
+    bad = tmp_path / "notes.ckpt"
+    bad.write_text("not a checkpoint\n")
+    message = _main(eval_cli, monkeypatch, tmp_path, f"ckpt_path={bad}")
+    assert message.startswith(f"ntt-eval: error: {bad}: not a torch checkpoint") and "\n" not in message
+
+
+def _main(module, monkeypatch, tmp_path: Path, *args: str) -> str | None:
+    """Run the CLI ``module.main`` in-process on the command line ``args`` (Hydra parses it as for
+    the console script); the message of the SystemExit it ends with (None: it returned)."""
+    argv = [module.__name__, *args, f"paths.log_dir={tmp_path / 'logs'}", f"hydra.run.dir={tmp_path / 'run'}"]
+    monkeypatch.setattr(sys, "argv", argv)
+    try:
+        module.main()
+    except SystemExit as stop:
+        assert isinstance(stop.code, str), stop.code  # our message (exit status 1), not Hydra's report
+        return stop.code
+    return None
+
+
+def test_a_perception_checkpoint_without_a_planner_choice(perception_ckpt, monkeypatch, tmp_path):
+    message = _main(eval_cli, monkeypatch, tmp_path, f"ckpt_path={perception_ckpt}")
+    assert message.startswith(f"ntt-eval: error: {perception_ckpt}: stage perception did not train")
+    assert "planner=const_vel" in message and "allow_untrained_planner=true" in message
+    message = _main(eval_cli, monkeypatch, tmp_path, f"ckpt_path={perception_ckpt}", "planner=ntt")
+    assert "planner=ntt has learnt weights" in message and "\n" not in message
+
+
+def test_ntt_viz_names_a_compare_ckpt_that_is_not_a_checkpoint(e2e_ckpt, monkeypatch, tmp_path):
+    message = _main(viz_cli, monkeypatch, tmp_path, f"ckpt_path={e2e_ckpt}", f"compare_ckpt={tmp_path}")
+    assert message == f"ntt-viz: error: {tmp_path}: is a directory, not a checkpoint file"
