@@ -6,6 +6,9 @@ import copy
 import math
 import os
 import pickle
+import re
+import subprocess
+import sys
 from collections import Counter
 from pathlib import Path
 
@@ -17,6 +20,8 @@ from ntt.data.scenario import CYCLIST, OBSTACLE, PEDESTRIAN, VEHICLE
 from ntt.data.scenarionet import read_scenarionet
 from ntt.data.validate import validate_scenario
 from ntt.geometry import arc_length, interpolate_at, point_to_polyline
+from ntt.sample.builder import build_samples
+from ntt.sample.config import SampleConfig
 
 SHARED = Path(
     os.environ.get("NTT_SHARED_DATA", Path(__file__).resolve().parents[1] / ".." / "shared" / "data")
@@ -153,6 +158,24 @@ def test_short_route_is_extended_to_50_m(tmp_path):
     np.testing.assert_allclose(scn.route.polyline[-1], [50.0, 0.0])
 
 
+@pytest.mark.parametrize("speed", [0.0, 0.1])
+def test_waiting_ego_is_read_and_its_route_follows_the_lane_graph(tmp_path, speed):
+    scn = read_scenarionet(write(tmp_path, tiny_raw(speed=speed)))  # moves 0 / 0.6 m in 6 s
+    assert scn.route.lanes == [0, 1]  # the lane it stands in (a), then its successor b
+    np.testing.assert_allclose(scn.route.polyline[-1], [50.0, 0.0])
+    np.testing.assert_allclose(scn.route.polyline[:, 1], 0.0)
+    assert scn.meta["route_extended_m"] == pytest.approx(50.0 - 6 * speed)
+    samples = build_samples(scn, SampleConfig())
+    assert len(samples) > 0 and all(np.isfinite(s["nav_path"]).all() for s in samples)
+
+
+def test_agent_nan_at_every_step_is_dropped_and_counted(tmp_path):
+    raw = tiny_raw()
+    raw["tracks"]["ped"]["state"]["position"][:] = np.nan
+    scn = read_scenarionet(write(tmp_path, raw))
+    assert scn.agents.ids == ["car", "bike", "cone"] and scn.meta["agents_dropped_nonfinite"] == 1
+
+
 def test_nonfinite_other_agent(tmp_path):
     raw = tiny_raw()
     raw["tracks"]["car"]["state"]["position"][2, 0] = np.nan  # invalid step: ignored
@@ -203,8 +226,24 @@ BAD = {
     "sample rate": (edit(("metadata", "sample_rate"), 0.2), "sample_rate"),
     "bad length": (edit(("length",), "long"), "'length' is 'long'"),
     "too short": (lambda r: tiny_raw(steps=45), "shorter than 5.0 s"),
-    "never moves": (lambda r: tiny_raw(speed=0.1), "never moves"),
+    "ego off the map": (
+        edit(("tracks", "ego", "state", "position"), lambda a: a + [0.0, 1e9, 0.0]),
+        "1e[+]?09 m from the nearest lane at step 0",
+    ),
+    "agents all nan": (lambda r: all_agents_nan(r), "all 4 agents are non-finite"),
 }
+
+
+def jump(a, k: int) -> np.ndarray:
+    a = np.array(a, dtype=float)
+    a[k, 0] = 1e9
+    return a
+
+
+def all_agents_nan(raw: dict) -> dict:
+    for tid in ("car", "ped", "bike", "cone"):
+        raw["tracks"][tid]["state"]["position"][:] = np.nan
+    return raw
 
 
 @pytest.mark.parametrize("name", sorted(BAD))
@@ -330,3 +369,93 @@ def test_real_scene_validates_again_unchanged(real):
     again = validate_scenario(copy.deepcopy(scn))
     assert again.meta == scn.meta
     np.testing.assert_array_equal(again.route.polyline, scn.route.polyline)
+
+
+# ---------------------------------------------------------------- modified copies of a real scene
+
+
+def real_raw(name: str = REAL_SCENES[0]) -> dict:
+    path = REAL_DIR / name
+    if not path.exists():
+        pytest.skip(f"real ScenarioNet scenes not found at {REAL_DIR}")
+    with path.open("rb") as f:
+        return pickle.load(f)
+
+
+def ego_state(raw: dict) -> dict:
+    return raw["tracks"][raw["metadata"]["sdc_id"]]["state"]
+
+
+# Reads a pickle under a 3 GiB address-space limit: a regression that allocates by the scene's
+# coordinates fails with MemoryError here instead of taking the machine.
+GUARDED_READ = """
+import resource, sys
+resource.setrlimit(resource.RLIMIT_AS, (3 << 30, 3 << 30))
+from ntt.data.errors import DataError
+from ntt.data.scenarionet import read_scenarionet
+try:
+    read_scenarionet(sys.argv[1])
+except DataError as e:
+    print("DataError:", e)
+"""
+
+
+def guarded_read(path: Path) -> str:
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    env["PYTHONPATH"] = os.pathsep.join(
+        [str(Path(__file__).resolve().parents[1] / "src"), env.get("PYTHONPATH", "")]
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", GUARDED_READ, str(path)], capture_output=True, text=True, env=env, timeout=120
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return proc.stdout
+
+
+ABSURD = {
+    "ego jump": (edit(("tracks", "ego", "state", "position"), lambda a: jump(a, 30)), "ego jumps 1e[+]?09 m"),
+    "absurd lane": (edit(("map_features", "b", "polyline"), lambda a: jump(a, 3)), "map polylines are"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(ABSURD))
+def test_absurd_coordinates_are_rejected_under_a_memory_guard(tmp_path, name):
+    breaker, pattern = ABSURD[name]
+    path = write(tmp_path, breaker(tiny_raw()))
+    out = guarded_read(path)
+    assert out.startswith(f"DataError: {path} [scene toy-scene]: ") and re.search(pattern, out), out
+
+
+def test_real_scene_with_one_absurd_ego_position_is_rejected_fast(tmp_path):
+    raw = real_raw()
+    ego_state(raw)["position"][100, 0] = 1e9  # one step 1e9 m away (2e9 m of route to resample)
+    path = write(tmp_path, raw, "jump.pkl")
+    out = guarded_read(path)
+    assert out.startswith(
+        f"DataError: {path} [scene {raw['metadata']['scenario_id']}]: the ego jumps 1e+09 m"
+    )
+
+
+def test_real_scene_with_the_ego_far_from_its_map_is_rejected(tmp_path):
+    raw = real_raw()
+    ego_state(raw)["position"][:, :2] += 1e9
+    path = write(tmp_path, raw, "far.pkl")
+    assert "m from the nearest lane at step 0 (> 50.0 m): the map does not cover" in guarded_read(path)
+
+
+def test_real_scene_where_the_ego_waits_is_read_with_a_lane_route(tmp_path):
+    raw = real_raw()
+    st = ego_state(raw)
+    st["position"][:] = st["position"][0]  # waits where it starts the whole scene
+    st["heading"][:] = st["heading"][0]
+    st["velocity"][:] = 0.0
+    scn = read_scenarionet(write(tmp_path, raw, "wait.pkl"))
+    route, m = scn.route, scn.map
+    assert len(route.lanes) >= 2 and scn.meta["route_extended_m"] == pytest.approx(50.0, abs=0.1)
+    assert arc_length(route.polyline)[-1] == pytest.approx(50.0, abs=0.1)
+    for a, b in zip(route.lanes[:-1], route.lanes[1:], strict=True):
+        assert b in m.lane_successors[a]
+    for p in route.polyline[1:]:  # past the ego's spot the route runs on the route's lanes
+        assert min(point_to_polyline(p, m.lanes[k])[0] for k in route.lanes) < 1e-6
+    samples = build_samples(scn, SampleConfig())
+    assert len(samples) == len(build_samples(read_scenarionet(REAL_DIR / REAL_SCENES[0]), SampleConfig()))

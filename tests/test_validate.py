@@ -77,9 +77,9 @@ def replace_route(scn: Scenario, route: Route) -> Scenario:
     return dataclasses.replace(scn, route=route)
 
 
-def nan_at(a: np.ndarray, index: tuple) -> np.ndarray:
+def nan_at(a: np.ndarray, index: tuple, value: float = np.nan) -> np.ndarray:
     a = np.array(a, dtype=np.float64)
-    a[index] = np.nan
+    a[index] = value
     return a
 
 
@@ -111,7 +111,23 @@ BROKEN = {
     ),
     "route lanes": (lambda s: replace_route(s, Route([5], s.route.polyline)), "route.lanes"),
     "short": (lambda s: make_scenario(steps=50), "shorter than 5.0 s"),
-    "never moves": (lambda s: make_scenario(speed=0.1), "never moves"),
+    "ego jump": (
+        lambda s: replace_ego(s, xy=nan_at(s.ego.xy, (30, 0), 1e9)),
+        "ego jumps 1e[+]?09 m between steps 29",
+    ),
+    "ego off the map": (
+        lambda s: replace_ego(s, xy=s.ego.xy + [0.0, 1e9]),
+        "1e[+]?09 m from the nearest lane",
+    ),
+    "absurd map": (
+        lambda s: replace_map(s, dividers=[np.array([[0.0, 1.75], [1e9, 1.75]])]),
+        "map polylines",
+    ),
+    "agents all nan": (lambda s: replace_agents(s, xy=s.agents.xy * np.nan), "all 2 agents are non-finite"),
+    "route absurd": (
+        lambda s: replace_route(s, Route([0], np.array([[0.0, 0.0], [1e9, 0.0]]))),
+        "route is 1e",
+    ),
 }
 
 
@@ -149,25 +165,65 @@ def test_nonfinite_agent_values_fallback():
     assert again.meta["agent_steps_invalidated"] == 2
 
 
-def test_short_route_is_extended_along_its_last_heading():
+def test_short_route_is_extended_along_the_lane_graph():
     scn = make_scenario()
-    route = Route(lanes=[0], polyline=np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [10.0, 10.0]]))
+    route = Route(lanes=[0], polyline=np.array([[0.0, 0.0], [10.0, 0.0], [20.0, 0.0], [20.0, 0.0]]))
     out = validate_scenario(dataclasses.replace(scn, route=route))
-    # 20 m long; the last distinct segment heads +y: 30 m more along +y
-    np.testing.assert_allclose(out.route.polyline[-1], [10.0, 40.0])
-    np.testing.assert_array_equal(out.route.polyline[:-1], route.polyline)
+    # 20 m long, ends on lane 0 (to x = 40): 20 m more along it, then 10 m on its successor 1
+    np.testing.assert_allclose(out.route.polyline[-1], [50.0, 0.0])
+    np.testing.assert_array_equal(out.route.polyline[: len(route.polyline)], route.polyline)
+    np.testing.assert_allclose(out.route.polyline[:, 1], 0.0)  # on the lanes
     assert arc_length(out.route.polyline)[-1] == pytest.approx(50.0)
     assert out.meta["route_extended_m"] == pytest.approx(30.0)
-    assert out.route.lanes == [0]
+    assert out.route.lanes == [0, 1]
     again = validate_scenario(out)
     np.testing.assert_array_equal(again.route.polyline, out.route.polyline)
     assert again.meta["route_extended_m"] == pytest.approx(30.0)
-    longer = validate_scenario(dataclasses.replace(scn, route=route), min_route_m=80.0)
-    np.testing.assert_allclose(longer.route.polyline[-1], [10.0, 70.0])
+
+
+def test_route_extension_stops_where_the_lane_graph_ends():
+    scn = make_scenario()
+    dead_end = Route(lanes=[1], polyline=np.array([[70.0, 0.0], [90.0, 0.0]]))
+    out = validate_scenario(dataclasses.replace(scn, route=dead_end))
+    np.testing.assert_allclose(out.route.polyline[-1], [100.0, 0.0])  # lane 1 has no successor
+    assert out.meta["route_extended_m"] == pytest.approx(10.0)
+    again = validate_scenario(out)
+    np.testing.assert_array_equal(again.route.polyline, out.route.polyline)
+    # a route ending off every lane (heading +y, 10 m beside lane 0) is not extrapolated off the map
+    off = Route(lanes=[0], polyline=np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 10.0]]))
+    out = validate_scenario(dataclasses.replace(scn, route=off))
+    np.testing.assert_array_equal(out.route.polyline, off.polyline)
+    assert out.meta["route_extended_m"] == 0.0
+
+
+def test_waiting_ego_is_valid_and_its_route_follows_its_lane():
+    scn = make_scenario(speed=0.0)  # waits at x = 0 the whole scene
+    scn = replace_route(scn, Route(lanes=[0], polyline=scn.ego.xy[:1].copy()))
+    out = validate_scenario(scn)
+    np.testing.assert_allclose(out.route.polyline[[0, -1]], [[0.0, 0.0], [50.0, 0.0]])
+    assert out.route.lanes == [0, 1] and out.meta["route_extended_m"] == pytest.approx(50.0)
+    # with no lane listed, the lane is found by position and the ego's heading
+    out = validate_scenario(replace_route(scn, Route(lanes=[], polyline=scn.ego.xy[:1].copy())))
+    assert out.route.lanes == [0, 1]
+    # a waiting ego on no lane has no route at all
+    off = replace_route(scn, Route(lanes=[], polyline=np.array([[0.0, 20.0]])))
+    with pytest.raises(DataError, match="fewer than 2 distinct points and no lane"):
+        validate_scenario(replace_ego(off, xy=off.ego.xy + [0.0, 20.0]))
+
+
+def test_agent_nonfinite_at_every_valid_step_is_dropped_and_counted():
+    scn = make_scenario(agents=3)
+    xy = scn.agents.xy.copy()
+    xy[1] = np.nan
+    out = validate_scenario(replace_agents(scn, xy=xy))
+    assert out.agents.ids == ["a0", "a2"] and out.agents.num_agents == 2
+    assert out.meta["agents_dropped_nonfinite"] == 1 and out.meta["agent_steps_invalidated"] == 0
+    np.testing.assert_array_equal(out.agents.xy, scn.agents.xy[[0, 2]])
+    assert validate_scenario(out).meta["agents_dropped_nonfinite"] == 1
 
 
 def test_degenerate_route_raises():
     scn = make_scenario()
-    route = Route(lanes=[], polyline=np.array([[3.0, 4.0], [3.0, 4.0]]))
+    route = Route(lanes=[], polyline=np.array([[3.0, 40.0], [3.0, 40.0]]))  # beside every lane
     with pytest.raises(DataError, match="fewer than 2 distinct points"):
         validate_scenario(dataclasses.replace(scn, route=route))

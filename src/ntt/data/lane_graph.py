@@ -22,7 +22,9 @@ road ids
 
 :func:`match_lanes` finds, for the poses of a path (e.g. the ego's logged drive), the nearest
 lane by position and heading, kept consistent with the graph along the path; the ScenarioNet
-reader uses it to list the lanes of the route.
+reader uses it to list the lanes of the route. :func:`follow_lanes` continues a path from a
+point on a lane along the graph (the straightest successor at each branch); validation extends
+a short route with it, so that an extended route stays on the lanes.
 """
 
 from __future__ import annotations
@@ -35,7 +37,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from ntt.frames import wrap_angle
-from ntt.geometry import arc_length, headings, interpolate_at
+from ntt.geometry import arc_length, headings, interpolate_at, point_to_polyline
 
 
 @dataclass(frozen=True)
@@ -287,3 +289,35 @@ def match_lanes(
         if n:
             k = int(back[n - 1][k])
     return out
+
+
+def _distinct_points(path: np.ndarray) -> np.ndarray:
+    return path[np.concatenate([[True], np.linalg.norm(np.diff(path, axis=0), axis=1) > 1e-6])]
+
+
+def follow_lanes(
+    lanes: list[np.ndarray], successors: list[list[int]], lane: int, xy: np.ndarray, length: float
+) -> tuple[np.ndarray, list[int]]:
+    """The path (K, 2) from ``xy`` (2,) to its foot on lane ``lane`` and on along that lane, then
+    at each lane end along the successor whose first segment turns least from the lane's last
+    (never revisiting a lane), cut at ``length`` m of arc from ``xy`` (shorter where the graph
+    ends); and the lanes it runs on, ``lane`` first. Consecutive points are distinct."""
+    line = np.asarray(lanes[lane], dtype=np.float64)
+    cum = arc_length(line)
+    s = point_to_polyline(xy, line)[1]
+    path = _distinct_points(
+        np.concatenate([np.asarray(xy, np.float64)[None], interpolate_at(line, [s]), line[cum > s]])
+    )
+    used = [lane]
+    while arc_length(path)[-1] < length:
+        nxt = [j for j in successors[used[-1]] if j not in used]
+        if not nxt:
+            break
+        end_dir = headings(np.asarray(lanes[used[-1]], np.float64))[-1]
+        turn = [abs(wrap_angle(headings(np.asarray(lanes[j], np.float64))[0] - end_dir)) for j in nxt]
+        used.append(nxt[int(np.argmin(turn))])
+        path = _distinct_points(np.concatenate([path, np.asarray(lanes[used[-1]], np.float64)]))
+    cum = arc_length(path)
+    if cum[-1] > length:
+        path = _distinct_points(np.concatenate([path[cum < length], interpolate_at(path, [length])]))
+    return path, used

@@ -32,7 +32,14 @@ route
     not the next 3 s of any sample: ``polyline`` = that path resampled every
     ``route_spacing_m`` (stops removed; first and last pose kept exactly), ``lanes`` = the lane
     nearest each ego pose by position and heading, consecutive repeats removed. Road-level
-    simplification and meter-level noise are the navigation-path module's job.
+    simplification and meter-level noise are the navigation-path module's job. An ego that
+    waits the whole scene (nuScenes has several at junctions) has a route of a few points on
+    the lane it stands in; validation extends it along the lane graph
+    (:mod:`ntt.data.validate`, ``meta["route_extended_m"]``).
+bounds
+    Before the lane graph and the route are built (both allocate in proportion to the scene's
+    size) the scene is checked against :mod:`ntt.data.bounds`: an ego jump of impossible speed,
+    a map of absurd total length or an ego far from every lane is a DataError.
 """
 
 from __future__ import annotations
@@ -45,6 +52,7 @@ from typing import Any, NoReturn
 
 import numpy as np
 
+from ntt.data import bounds
 from ntt.data.errors import DataError
 from ntt.data.lane_graph import LaneGraph, LaneGraphConfig, densify, infer_lane_graph, match_lanes
 from ntt.data.scenario import (
@@ -196,6 +204,9 @@ def _read_map(features: Any, nuscenes: bool, cfg: ScenarioNetConfig, r: _Reader)
             boundaries.append(poly)
     if not lanes:
         r.fail(f"the map has no lanes ({LANE_TYPE} features)")
+    bounds.check_map_size(
+        [*lanes, *dividers, *boundaries, *crossings, *(g for g in rings if g is not None)], r.fail
+    )
     connector = np.array([nuscenes and ring is None for ring in rings], dtype=bool)
     width = np.full(len(lanes), np.nan)
     for i, (lane, ring) in enumerate(zip(lanes, rings, strict=True)):
@@ -318,7 +329,7 @@ def read_scenarionet(path: str | Path, cfg: ScenarioNetConfig | None = None, **v
     """Read one ScenarioNet pickle into a validated Scenario (global frame, dt = 0.1 s).
 
     ``validate_kwargs`` go to :func:`ntt.data.validate.validate_scenario` (min_duration_s,
-    min_route_m, min_ego_travel_m). Raises DataError naming the file and scene on bad input.
+    min_route_m). Raises DataError naming the file and scene on bad input.
     """
     cfg = cfg or ScenarioNetConfig()
     path = Path(path)
@@ -337,7 +348,9 @@ def read_scenarionet(path: str | Path, cfg: ScenarioNetConfig | None = None, **v
     if not isinstance(steps, int | np.integer) or steps < 2:
         r.fail(f"'length' is {steps!r}, expected an integer number of steps >= 2")
     ego, tracks, track_meta = _read_tracks(data["tracks"], sdc_id, int(steps), r)
+    bounds.check_ego_motion(ego.xy, float(dt), r.fail)
     mapdata, map_meta = _read_map(data["map_features"], md.get("dataset") == "nuscenes", cfg, r)
+    bounds.check_ego_on_map(ego.xy, mapdata.lanes, r.fail)
     scn = Scenario(
         scenario_id=r.scene,
         source="scenarionet",
