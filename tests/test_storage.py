@@ -2,8 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
+import os
+import subprocess
+import sys
+import tempfile
 
 import numpy as np
 import pytest
@@ -11,7 +16,7 @@ import pytest
 from ntt.data.dataset import ShardDataset
 from ntt.data.errors import CacheError, DataError
 from ntt.data.shards import pack_samples, write_shard
-from ntt.data.sources import ScenarioJob, SplitPlan
+from ntt.data.sources import JobOutput, ScenarioJob, SplitPlan
 from ntt.data.storage import MANIFEST, build_split, ensure_split, file_sha256, read_manifest
 
 BAD_SEED = 13  # fake_runner fails on this seed, as a broken scenario file would
@@ -252,3 +257,74 @@ def test_pack_rejects_inconsistent_samples():
         pack_samples([s, {k: v for k, v in s.items() if k != "meta"}])
     with pytest.raises(ValueError, match="different shapes"):
         pack_samples([s, {**s, "nav_path": s["nav_path"][:5]}])
+
+
+def test_deleted_manifest_over_a_damaged_split_raises_then_rebuilds_on_request(built, caplog):
+    plan, split_dir = built
+    (split_dir / MANIFEST).unlink()
+    shard = split_dir / "shard_00000.npz"
+    shard.write_bytes(shard.read_bytes()[:-100])
+    with pytest.raises(CacheError, match="no manifest beside 3 shard files: a damaged cache") as err:
+        ensure_split(plan, split_dir, workers=1, shard_size=4, progress=False)
+    assert err.value.file == str(split_dir / MANIFEST)
+    assert shard.is_file() and not (split_dir / MANIFEST).exists()  # nothing rebuilt over it
+    with caplog.at_level(logging.INFO, logger="ntt.data.storage"):
+        m = ensure_split(plan, split_dir, workers=1, shard_size=4, rebuild=True, progress=False)
+    assert f"rebuilding cache {split_dir}: rebuild requested" in caplog.text
+    assert m["num_samples"] == len(ShardDataset(split_dir)) == len(expected(plan))
+
+
+def _dead_pid() -> int:
+    proc = subprocess.Popen([sys.executable, "-c", "pass"])
+    proc.wait()
+    return proc.pid
+
+
+def test_a_killed_builds_leftovers_are_removed_by_the_next_run(built, caplog):
+    plan, split_dir = built
+    left = split_dir.with_name(f"{split_dir.name}.tmp-{_dead_pid()}")  # as a SIGKILL leaves it
+    left.mkdir()
+    (left / "shard_00000.npz.partial").write_bytes(b"half a shard")
+    empty = split_dir.with_name(f"{split_dir.name}.tmp-{_dead_pid()}")
+    empty.mkdir()
+    with caplog.at_level(logging.INFO, logger="ntt.data.storage"):
+        ensure_split(plan, split_dir, workers=1, shard_size=4, progress=False)  # reused, and cleaned
+    assert "left by an interrupted build" in caplog.text and "reusing cache" in caplog.text
+    assert sorted(p.name for p in split_dir.parent.iterdir()) == ["train"]
+    left.mkdir()
+    build_split(plan, split_dir, workers=1, shard_size=4, progress=False)
+    assert sorted(p.name for p in split_dir.parent.iterdir()) == ["train"]
+    alive = split_dir.with_name(f"{split_dir.name}.tmp-{os.getppid()}")  # a running build's: kept
+    alive.mkdir()
+    ensure_split(plan, split_dir, workers=1, shard_size=4, progress=False)
+    assert alive.is_dir()
+
+
+def test_a_build_writes_nothing_to_the_system_temp_folder(tmp_path, monkeypatch):
+    systmp = tmp_path / "systmp"
+    systmp.mkdir()
+    monkeypatch.setenv("TMPDIR", str(systmp))  # the spawned workers' temp folder
+    monkeypatch.setattr(tempfile, "tempdir", str(systmp))
+    build_split(fake_plan(4), tmp_path / "data" / "train", workers=2, shard_size=2, progress=False)
+    assert list(systmp.iterdir()) == []
+    assert sorted(p.name for p in (tmp_path / "data").iterdir()) == ["train"]
+    assert all(p.suffix in (".npz", ".json") for p in (tmp_path / "data" / "train").iterdir())
+
+
+def test_manifest_lists_the_scenarios_each_fallback_changed(tmp_path, caplog):
+    def runner(job: ScenarioJob, sample_cfg: object) -> JobOutput:
+        notes = {"file": f"f{job.seed}.pkl", "scene": f"s{job.seed}"}
+        if job.seed % 2:
+            notes["route_extended_m"] = 12.5
+        return JobOutput(fake_runner(job, sample_cfg), notes)
+
+    plan = dataclasses.replace(fake_plan(4), runner=runner)
+    with caplog.at_level(logging.INFO, logger="ntt.data.storage"):
+        m = build_split(plan, tmp_path / "train", workers=1, progress=False)
+    assert m["fallbacks"]["route_extended_m"] == [
+        {"file": "f1.pkl", "scene": "s1", "value": 12.5},
+        {"file": "f3.pkl", "scene": "s3", "value": 12.5},
+    ]
+    assert m["fallbacks"]["agents_dropped_nonfinite"] == []
+    assert "train: route_extended_m in 2 of 4 scenarios" in caplog.text
+    assert read_manifest(tmp_path / "train")["fallbacks"] == m["fallbacks"]

@@ -66,17 +66,37 @@ def make_scenario(job: ScenarioJob) -> Scenario:
     return validate_scenario(scn, file=job.name)  # a no-op copy where the reader validated
 
 
-def job_samples(job: ScenarioJob, sample_cfg: Any) -> list[dict]:
-    """The full pipeline of one job: scenario -> validated -> its Samples."""
+# The fallbacks of validation (ntt.data.validate) a split's manifest lists per scenario.
+FALLBACKS = ("route_extended_m", "agents_dropped_nonfinite", "agent_steps_invalidated")
+
+
+@dataclass
+class JobOutput:
+    """A job's samples and the fallbacks applied to its scenario: ``notes`` = {file, scene, and
+    each of :data:`FALLBACKS` that is not zero}."""
+
+    samples: list[dict]
+    notes: dict
+
+
+def job_output(job: ScenarioJob, sample_cfg: Any) -> JobOutput:
+    """The full pipeline of one job: scenario -> validated -> its Samples, with its notes."""
     from ntt.sample.builder import build_samples
 
     scn = make_scenario(job)
     try:
-        return build_samples(scn, sample_cfg, scenario_index=job.index, seed=job.seed)
+        samples = build_samples(scn, sample_cfg, scenario_index=job.index, seed=job.seed)
     except DataError as e:
         if e.file:
             raise
         raise DataError(e.reason, file=job.name, scene=e.scene or scn.scenario_id) from e
+    applied = {k: scn.meta[k] for k in FALLBACKS if scn.meta.get(k)}
+    return JobOutput(samples, {"file": job.name, "scene": scn.scenario_id, **applied})
+
+
+def job_samples(job: ScenarioJob, sample_cfg: Any) -> list[dict]:
+    """The Samples of one job (:func:`job_output` without its notes)."""
+    return job_output(job, sample_cfg).samples
 
 
 @dataclass
@@ -88,7 +108,8 @@ class SplitPlan:
     sample_cfg: Any
     identity: dict  # JSON: everything that decides the split's content; its hash keys the cache
     skip_bad: bool = False
-    runner: Callable[[ScenarioJob, Any], list[dict]] = field(default=job_samples)
+    # a job's samples, or a JobOutput (its samples and the fallbacks its manifest lists)
+    runner: Callable[[ScenarioJob, Any], list[dict] | JobOutput] = field(default=job_output)
 
 
 def split_plan(cfg: Mapping, split: str) -> SplitPlan:

@@ -8,16 +8,24 @@ scenarios) and ``manifest.json``::
     num_scenarios, num_samples, keys ({key: [dtype, trailing shape]}),
     shards: [{file, scenarios, samples, size, sha256}],
     skipped: [{file, scene, reason}]   (only under skip_bad)
+    fallbacks: {name: [{file, scene, value}]}   (the scenarios each validation fallback of
+               ntt.data.validate changed: route_extended_m = a route extended along the lane
+               graph, agents_dropped_nonfinite, agent_steps_invalidated; each logged as a count)
 
 :func:`ensure_split` reuses a cache whose config hash matches (logged "reusing cache ..."),
 rebuilds a mismatched one (logged why), and raises :class:`~ntt.data.errors.CacheError` naming
-the file where a shard or the manifest is missing, truncated, corrupted or edited; it never
-rebuilds over damage silently (delete the folder, or pass ``rebuild=True``).
+the file where a shard or the manifest is missing, truncated, corrupted or edited (shards
+without a manifest included); it never rebuilds over damage silently (delete the folder, or
+pass ``rebuild=True``: ``ntt-data rebuild=true``; logged "rebuilding cache ...: rebuild
+requested").
 
 A scenario that fails (DataError) stops the build with the error naming its file and scene;
 with ``skip_bad: true`` it is left out and recorded under ``skipped``. Other exceptions are bugs
-and always propagate. A build writes into a temporary sibling folder and renames it at the end,
-so an interrupted build leaves no half cache behind.
+and always propagate. A build writes into a temporary sibling folder ``<split>.tmp-<pid>``
+(shards are written there as ``*.partial`` and renamed) and renames it at the end, so an
+interrupted build leaves no half cache behind; the folder a killed build leaves (its process
+gone) is removed, logged, by the next :func:`ensure_split` or :func:`build_split` of that
+split. Nothing is written to the system temp folder.
 """
 
 from __future__ import annotations
@@ -37,7 +45,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 import ntt
 from ntt.data.errors import CacheError, DataError
 from ntt.data.shards import key_schema, pack_samples, write_shard
-from ntt.data.sources import ScenarioJob, SplitPlan, config_hash
+from ntt.data.sources import FALLBACKS, JobOutput, ScenarioJob, SplitPlan, config_hash
 
 log = logging.getLogger(__name__)
 MANIFEST = "manifest.json"
@@ -62,7 +70,17 @@ def ensure_split(
     """Reuse the cache at ``split_dir`` if it was built from ``plan`` and is intact; build it
     if missing, mismatched or ``rebuild``. Returns the manifest."""
     split_dir = Path(split_dir)
+    _remove_stale_tmp(split_dir)
     wanted = config_hash(plan.identity)
+    orphans = [] if (split_dir / MANIFEST).exists() else _cache_files(split_dir)
+    if rebuild:
+        log.info("rebuilding cache %s: rebuild requested", split_dir)
+    elif orphans:
+        raise CacheError(
+            f"no manifest beside {len(orphans)} shard files: a damaged cache; delete the folder "
+            "or rebuild it (rebuild=True; ntt-data rebuild=true)",
+            file=str(split_dir / MANIFEST),
+        )
     if (split_dir / MANIFEST).exists() and not rebuild:
         manifest = read_manifest(split_dir)
         if manifest["config_hash"] == wanted:
@@ -89,6 +107,7 @@ def build_split(
     if shard_size < 1:
         raise ValueError(f"shard_size must be >= 1, got {shard_size}")
     split_dir = Path(split_dir)
+    _remove_stale_tmp(split_dir)
     tmp = split_dir.with_name(f"{split_dir.name}.tmp-{os.getpid()}")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
@@ -153,6 +172,7 @@ def file_sha256(path: Path) -> str:
 
 def _write(plan: SplitPlan, out: Path, workers: int, shard_size: int, progress: bool) -> dict:
     shards, skipped, keys = [], [], None
+    fallbacks: dict[str, list[dict]] = {name: [] for name in FALLBACKS}
     buffer: list[dict] = []
     scenarios = 0
 
@@ -170,19 +190,30 @@ def _write(plan: SplitPlan, out: Path, workers: int, shard_size: int, progress: 
         })  # fmt: skip
         buffer, scenarios = [], 0
 
-    for _job, samples, error in _run_all(plan, workers, progress):
+    for _job, output, error in _run_all(plan, workers, progress):
         if error is not None:
             if not plan.skip_bad:
                 raise error
             log.warning("skipping %s", error)
             skipped.append({"file": error.file, "scene": error.scene, "reason": error.reason})
             continue
+        samples = output.samples if isinstance(output, JobOutput) else output
+        notes = output.notes if isinstance(output, JobOutput) else {}
+        for name in FALLBACKS:
+            if notes.get(name):
+                fallbacks[name].append({"file": notes["file"], "scene": notes["scene"], "value": notes[name]})
         buffer.extend(samples)
         scenarios += 1
         if len(buffer) >= shard_size:
             flush()
     if buffer:
         flush()
+    for name, hits in fallbacks.items():
+        if hits:
+            log.warning(
+                "%s: %s in %d of %d scenarios (listed in the manifest's fallbacks)",
+                plan.split, name, len(hits), len(plan.jobs),
+            )  # fmt: skip
     manifest = {
         "format": FORMAT,
         "ntt_version": ntt.__version__,
@@ -196,6 +227,7 @@ def _write(plan: SplitPlan, out: Path, workers: int, shard_size: int, progress: 
         "keys": keys or {},
         "shards": shards,
         "skipped": skipped,
+        "fallbacks": fallbacks,
     }
     (out / MANIFEST).write_text(json.dumps(manifest, indent=1))
     return manifest
@@ -203,7 +235,7 @@ def _write(plan: SplitPlan, out: Path, workers: int, shard_size: int, progress: 
 
 def _run_all(
     plan: SplitPlan, workers: int, progress: bool
-) -> Iterator[tuple[ScenarioJob, list, DataError | None]]:
+) -> Iterator[tuple[ScenarioJob, list | JobOutput, DataError | None]]:
     """(job, samples, error) in job order, from ``workers`` processes (in-process for 1)."""
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
     args = [(plan.runner, plan.sample_cfg, job) for job in plan.jobs]
@@ -221,7 +253,7 @@ def _run_all(
                 yield result
 
 
-def _run_job(arg: tuple) -> tuple[ScenarioJob, list, DataError | None]:
+def _run_job(arg: tuple) -> tuple[ScenarioJob, list | JobOutput, DataError | None]:
     runner, sample_cfg, job = arg
     try:
         return job, runner(job, sample_cfg), None
@@ -235,15 +267,43 @@ class _PicklableDataError(DataError):
         return DataError, (self.reason, self.file, self.scene)
 
 
+def _is_cache_file(name: str) -> bool:
+    return name == MANIFEST or (name.startswith("shard_") and name.endswith((".npz", ".npz.partial")))
+
+
+def _cache_files(split_dir: Path) -> list[Path]:
+    """The shard files (``.npz`` and ``.npz.partial``) in ``split_dir``."""
+    if not split_dir.is_dir():
+        return []
+    return [p for p in split_dir.iterdir() if p.name != MANIFEST and _is_cache_file(p.name)]
+
+
+def _process_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # exists, another user's
+        return True
+    return True
+
+
+def _remove_stale_tmp(split_dir: Path) -> None:
+    """Remove the ``<split>.tmp-<pid>`` folders of builds whose process is gone (killed)."""
+    if not split_dir.parent.is_dir():
+        return
+    for tmp in split_dir.parent.glob(f"{split_dir.name}.tmp-*"):
+        pid = tmp.name.rsplit("-", 1)[1]
+        if pid.isdigit() and int(pid) != os.getpid() and not _process_alive(int(pid)):
+            log.warning("removing %s, left by an interrupted build (process %s is gone)", tmp, pid)
+            shutil.rmtree(tmp, ignore_errors=True)
+
+
 def _remove_cache(split_dir: Path) -> None:
     """Remove a previous cache at ``split_dir``; refuse if the folder holds anything else."""
     if not split_dir.exists():
         return
-    ours = {
-        p
-        for p in split_dir.iterdir()
-        if p.name == MANIFEST or (p.name.startswith("shard_") and p.suffix == ".npz")
-    }
+    ours = {p for p in split_dir.iterdir() if _is_cache_file(p.name)}
     others = [p.name for p in split_dir.iterdir() if p not in ours]
     if others:
         raise CacheError(
