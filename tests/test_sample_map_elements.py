@@ -3,6 +3,7 @@
 import numpy as np
 from synthetic import straight_road_scenario, turn_scenario
 
+from ntt.data.scenario import MapData
 from ntt.sample.config import MapElementConfig
 from ntt.sample.map_elements import (
     BOUNDARY,
@@ -121,3 +122,46 @@ def test_all_frames_at_once_equal_frame_by_frame():
         for (pts, cls), t, yaw in zip(batch, steps, yaws, strict=True):
             want_pts, want_cls = map_elements(index, scn.ego.xy[t], yaw, BOX, cfg)
             assert pts.tobytes() == want_pts.tobytes() and cls.tobytes() == want_cls.tobytes()
+
+
+def _branching_map(twin_offset: float) -> MapData:
+    """Lane 0 (x 0..30) continues into lane 1 (straight to x 60), its twin lane 2 (the same but
+    for its end, ``twin_offset`` m aside) and lane 3 (bends left to y 20)."""
+    lanes = [
+        np.array([[0.0, 0.0], [30.0, 0.0]]),
+        np.array([[30.0, 0.0], [45.0, 0.0], [60.0, 0.0]]),
+        np.array([[30.0, 0.0], [45.0, 0.0], [60.0, twin_offset]]),
+        np.array([[30.0, 0.0], [40.0, 3.0], [45.0, 20.0]]),
+    ]
+    n = len(lanes)
+    return MapData(
+        lanes=lanes,
+        lane_width=np.full(n, 3.5),
+        lane_successors=[[1, 2, 3], [], [], []],
+        lane_left=np.full(n, -1),
+        lane_right=np.full(n, -1),
+        lane_road=np.zeros(n, dtype=np.int64),
+        lane_is_connector=np.zeros(n, dtype=bool),
+        dividers=[],
+        divider_solid=np.zeros(0, dtype=bool),
+        boundaries=[],
+        crossings=[],
+        drivable=[],
+    )
+
+
+def _centerlines(m: MapData, cfg: MapElementConfig | None = None) -> np.ndarray:
+    cfg = cfg or MapElementConfig()
+    pts, cls = map_elements(build_map_index(m, cfg), np.array([25.0, 0.0]), 0.0, BOX, cfg)
+    return pts[cls == CENTERLINE]
+
+
+def test_near_duplicate_centerlines_are_merged_distinct_ones_stay():
+    twins = _centerlines(_branching_map(0.03))  # paths 0-1 and 0-2 differ by <= 3 cm at the end
+    assert len(twins) == 2  # straight on (once) and the left bend
+    np.testing.assert_allclose(twins[0][-1], [30.0, 0.0], atol=1e-4)  # the first path (0-1) is kept
+    assert twins[1][-1, 1] > 10.0
+    apart = _centerlines(_branching_map(3.0))  # a real fork: the twin ends 3 m aside
+    assert len(apart) == 3
+    off = _centerlines(_branching_map(0.03), MapElementConfig(centerline_merge_m=0.0))
+    assert len(off) == 3

@@ -20,6 +20,7 @@ class MapElementConfig:
     dense_spacing: float = 1.0  # per-scenario resampling of every map polyline (m)
     min_length: float = 1.0  # clipped pieces shorter than this are dropped (m)
     max_centerlines: int = 40  # LaneGAP centerline elements kept per frame
+    centerline_merge_m: float = 0.5  # a centerline wholly this close to a kept one is dropped; 0: off
     max_elements: int = 100  # all classes together (the model's map queries); extra are dropped
 
 

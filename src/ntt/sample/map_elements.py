@@ -20,8 +20,11 @@ Centerlines (LaneGAP)
     lane (any dense point inside) with no in-range predecessor, follows successors through
     in-range lanes (never revisiting a lane) and ends where no in-range successor is left; each
     branch gives its own path. In-range lanes on a cycle that no start reaches start a path
-    themselves. Each path is clipped like any polyline (one element per in-range run), identical
-    pieces are kept once, at most ``max_centerlines`` are kept.
+    themselves. Each path is clipped like any polyline (one element per in-range run) and
+    resampled; a piece that lies wholly within ``centerline_merge_m`` of a piece kept before it
+    (no point of either farther than that from the other polyline) is a duplicate and dropped:
+    one run reached through two paths, or twin lanes a map draws a few cm apart (a fork whose
+    branches part by more stays two); at most ``max_centerlines`` are kept.
 
 Output order: dividers, boundaries, crossings, centerlines; at most ``max_elements``.
 """
@@ -176,6 +179,19 @@ def _chained_paths(
     return idx, range_offsets[first]
 
 
+def _distance(a: np.ndarray, others: np.ndarray) -> np.ndarray:
+    """(K,) distance between polyline a (N, 2) and each of others (K, N, 2): the farthest any
+    point of one lies from the other polyline (symmetric Hausdorff distance over the points)."""
+
+    def to_polylines(p: np.ndarray, q: np.ndarray) -> np.ndarray:  # p (K, N, 2) points, q (K, N, 2) lines
+        s0, d = q[:, None, :-1], np.diff(q, axis=1)[:, None]
+        t = np.clip(((p[:, :, None] - s0) * d).sum(-1) / np.maximum((d**2).sum(-1), 1e-12), 0.0, 1.0)
+        return np.linalg.norm(s0 + t[..., None] * d - p[:, :, None], axis=-1).min(-1).max(-1)
+
+    a = np.broadcast_to(a, others.shape)
+    return np.maximum(to_polylines(a, others), to_polylines(others, a))
+
+
 def map_elements(
     index: MapIndex, origin: np.ndarray, yaw: float, box: Box, cfg: MapElementConfig
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -239,17 +255,15 @@ def map_elements_frames(
     n_el = int(np.searchsorted(piece_class == CENTERLINE, True))
     el_at = np.searchsorted(piece_frame[:n_el], np.arange(len(origins) + 1))
     cl_at = n_el + np.searchsorted(piece_frame[n_el:], np.arange(len(origins) + 1))
-    keys = np.round(resampled[n_el:], 3)
     out = []
     for f in range(len(origins)):
         chosen = list(range(el_at[f], el_at[f + 1]))
-        seen: set[bytes] = set()
+        kept: list[int] = []
         for k in range(cl_at[f], cl_at[f + 1]):
-            if len(seen) >= cfg.max_centerlines:
+            if len(kept) >= cfg.max_centerlines:
                 break
-            if (key := keys[k - n_el].tobytes()) not in seen:  # one run reached through two paths
-                chosen.append(k)
-                seen.add(key)
-        chosen = np.asarray(chosen[: cfg.max_elements], dtype=np.int64)
+            if not kept or _distance(resampled[k], resampled[kept]).min() >= cfg.centerline_merge_m:
+                kept.append(k)  # else a (near-)duplicate of a kept one: one run reached twice, twin lanes
+        chosen = np.asarray((chosen + kept)[: cfg.max_elements], dtype=np.int64)
         out.append((resampled.take(chosen, axis=0).astype(np.float32), piece_class.take(chosen)))
     return out
