@@ -20,8 +20,12 @@ task_name: train                # first level of the run directory: ${paths.log_
 name: default                   # experiment name (the experiment files set it); names the run and sweep dirs
 seed: 0                         # seed_everything(seed, workers=True)
 run_name: ${name}_seed${seed}   # run directory name: deterministic (no timestamp) so resume=true finds it
-init_from: null                 # warm start: a (perception) checkpoint loaded non-strictly, keys reported
-resume: false                   # true: continue <run dir>/checkpoints/last.ckpt; or a path to a .ckpt
+init_from: null                 # warm start: a (perception) checkpoint's weights, keys reported
+init_from_strict: true          # true: a tensor of another shape, or a missing / unexpected key outside
+                                # model.planner (another model size), is an error naming the keys;
+                                # false: load only the tensors that match, the rest keeps its init
+resume: false                   # true: continue <run dir>/checkpoints/last.ckpt (metrics.csv history kept;
+                                # a finished run trains nothing); or a path to a .ckpt
 train: true                     # run trainer.fit
 test: false                     # after training, evaluate the best checkpoint on the test split
 nav_points: 10                  # m, navigation points after the start the model is built for; must equal the data's

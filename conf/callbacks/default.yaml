@@ -1,6 +1,6 @@
 # Callbacks (each instantiated by `_target_`).
 model_checkpoint:               # best checkpoint by the stage's validation metric, plus last.ckpt
-  _target_: lightning.pytorch.callbacks.ModelCheckpoint  # the class
+  _target_: ntt.lit.model_checkpoint.ConsistentCheckpoint  # ModelCheckpoint whose best / last files agree after a kill
   dirpath: ${paths.output_dir}/checkpoints  # checkpoints of this run (config.yaml is saved beside)
   filename: "best-epoch{epoch:03d}"  # best checkpoint name
   auto_insert_metric_name: false    # keep the file name as written

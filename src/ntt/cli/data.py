@@ -12,15 +12,13 @@ from __future__ import annotations
 import logging
 from pathlib import Path
 
-import hydra
 from omegaconf import DictConfig
 
+from ntt.cli.errors import ntt_main
 from ntt.data.sources import SPLITS, dataset_dir, plain_config, split_plan
 from ntt.data.storage import DEFAULT_SHARD_SIZE, ensure_split
-from ntt.paths import conf_dir
 
 log = logging.getLogger(__name__)
-CONF_DIR = str(conf_dir())  # via ntt.paths (no torch / lightning import: the data tools start in ~1 s)
 
 
 def data_folder(cfg: DictConfig) -> Path:
@@ -55,7 +53,7 @@ def build(cfg: DictConfig) -> Path:
     return folder
 
 
-@hydra.main(config_path=CONF_DIR, config_name="data", version_base="1.3")
+@ntt_main("data")
 def main(cfg: DictConfig) -> None:
     build(cfg)
 

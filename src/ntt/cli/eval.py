@@ -23,6 +23,7 @@ import hydra
 import lightning.pytorch as pl
 from omegaconf import DictConfig, OmegaConf
 
+from ntt.cli.errors import ntt_main
 from ntt.evaluation.loading import load_module
 from ntt.evaluation.nav_perturb import NavPerturbation
 from ntt.evaluation.runner import MODEL
@@ -30,7 +31,6 @@ from ntt.evaluation.runner import evaluate as run_suite
 from ntt.evaluation.suite import EvalSuite
 from ntt.evaluation.tables import Column, horizon_columns, markdown_table
 from ntt.lit.logging import append_results
-from ntt.paths import conf_dir
 
 log = logging.getLogger(__name__)
 SPLITS = ("val", "test")
@@ -99,7 +99,7 @@ def evaluate(cfg: DictConfig) -> dict[str, float]:
     return flat
 
 
-@hydra.main(config_path=str(conf_dir()), config_name="eval", version_base="1.3")
+@ntt_main("eval")
 def main(cfg: DictConfig) -> None:
     evaluate(cfg)
 

@@ -11,11 +11,11 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import hydra
 from omegaconf import DictConfig
 from rich.console import Console
 
-from ntt.cli.data import CONF_DIR, chosen_splits, data_folder
+from ntt.cli.data import chosen_splits, data_folder
+from ntt.cli.errors import ntt_main
 from ntt.data.stats import split_stats, stats_markdown, stats_table
 
 
@@ -32,7 +32,7 @@ def stats(cfg: DictConfig) -> list[dict]:
     return result
 
 
-@hydra.main(config_path=CONF_DIR, config_name="data", version_base="1.3")
+@ntt_main("data")
 def main(cfg: DictConfig) -> None:
     stats(cfg)
 

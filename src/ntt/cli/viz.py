@@ -26,8 +26,8 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from rich.progress import track
 
+from ntt.cli.errors import ntt_main
 from ntt.evaluation.loading import load_module
-from ntt.paths import conf_dir
 from ntt.viz.figures import plan_figure, side_by_side, worst_grid
 from ntt.viz.selection import (
     SampleScores,
@@ -184,7 +184,7 @@ def _log_wandb(cfg: DictConfig, paths: list[Path]) -> None:
     run.finish()
 
 
-@hydra.main(config_path=str(conf_dir()), config_name="viz", version_base="1.3")
+@ntt_main("viz")
 def main(cfg: DictConfig) -> None:
     visualize(cfg)
 

@@ -8,11 +8,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import hydra
 import numpy as np
 from omegaconf import DictConfig
 
-from ntt.cli.data import CONF_DIR, chosen_splits, data_folder
+from ntt.cli.data import chosen_splits, data_folder
+from ntt.cli.errors import ntt_main
 from ntt.data.dataset import ShardDataset
 from ntt.viz.sample import render_sample
 
@@ -37,7 +37,7 @@ def render(cfg: DictConfig) -> list[Path]:
     return paths
 
 
-@hydra.main(config_path=CONF_DIR, config_name="data", version_base="1.3")
+@ntt_main("data")
 def main(cfg: DictConfig) -> None:
     render(cfg)
 

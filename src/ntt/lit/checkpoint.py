@@ -1,8 +1,9 @@
-"""Checkpoint plumbing: warm start (``init_from``), resume resolution, the config saved beside.
+"""Checkpoint plumbing: reading a checkpoint file, warm start (``init_from``), resume resolution.
 
-* ``init_from=path.ckpt`` (stage 2 from a stage-1 checkpoint) copies the matching weights into a
-  fresh module non-strictly and reports missing / unexpected / shape-mismatched keys; optimizer,
-  schedule and epoch start fresh.
+* ``init_from=path.ckpt`` (stage 2 from a stage-1 checkpoint) copies the checkpoint's weights into
+  a fresh module; optimizer, schedule and epoch start fresh. Strict by default: a tensor of another
+  shape, or a missing / unexpected key outside the planner (the part a stage-2 config may change),
+  is an error naming the keys; ``init_from_strict=false`` loads only the matching tensors.
 * ``resume=true`` continues from ``<run dir>/checkpoints/last.ckpt`` (weights, optimizer,
   schedule, loops, callbacks); ``resume=/path/to.ckpt`` from that file.
 """
@@ -10,6 +11,8 @@
 from __future__ import annotations
 
 import logging
+import pickle
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -19,12 +22,14 @@ from torch import nn
 log = logging.getLogger(__name__)
 
 LAST = "last.ckpt"
+PLANNER = "model.planner."  # keys a stage-2 planner may have that the stage-1 checkpoint lacks, and back
+SHOWN = 6  # keys named in an error message
 
 
 @dataclass
 class InitReport:
     """Keys of an ``init_from`` load: loaded, missing (kept at init), unexpected (ignored),
-    mismatched (same name, other shape; kept at init)."""
+    mismatched (same name, other shape; kept at init, described as ``key: checkpoint [..] vs model [..]``)."""
 
     loaded: list[str] = field(default_factory=list)
     missing: list[str] = field(default_factory=list)
@@ -33,29 +38,75 @@ class InitReport:
 
 
 def read_checkpoint(path: str | Path) -> dict:
-    """``torch.load`` a Lightning checkpoint on CPU with ``weights_only=True``; ValueError if absent."""
+    """``torch.load`` a Lightning checkpoint on CPU with ``weights_only=True``. ValueError with one
+    line naming ``path`` when it is missing, a directory, not a torch file, truncated, or holds no
+    ``state_dict``."""
     path = Path(path)
-    if not path.is_file():
+    if not path.exists():
         raise ValueError(f"checkpoint not found: {path}")
-    return torch.load(path, map_location="cpu", weights_only=True)
+    if not path.is_file():
+        raise ValueError(f"not a checkpoint file: {path} is a directory")
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    except (RuntimeError, EOFError, OSError, pickle.UnpicklingError, zipfile.BadZipFile) as err:
+        cause = (str(err).strip().splitlines() or [type(err).__name__])[0]
+        raise ValueError(
+            f"not a readable checkpoint (truncated or not a torch file): {path}: {cause}"
+        ) from None
+    if not isinstance(ckpt, dict) or "state_dict" not in ckpt:
+        raise ValueError(f"not a Lightning checkpoint (no state_dict): {path}")
+    return ckpt
 
 
-def init_from(module: nn.Module, path: str | Path) -> InitReport:
-    """Load the ``state_dict`` of checkpoint ``path`` into ``module`` non-strictly and log the report."""
-    state = read_checkpoint(path)["state_dict"]
-    own = module.state_dict()
+def _shape(t: torch.Tensor) -> str:
+    return "[" + ", ".join(str(s) for s in t.shape) + "]"
+
+
+def _named(keys: list[str]) -> str:
+    more = f" (+{len(keys) - SHOWN} more)" if len(keys) > SHOWN else ""
+    return ", ".join(keys[:SHOWN]) + more
+
+
+def compare_state(own: dict[str, torch.Tensor], state: dict[str, torch.Tensor]) -> InitReport:
+    """Sort the checkpoint's ``state`` keys against the module's ``own`` (no loading)."""
     report = InitReport()
-    usable = {}
     for k, v in state.items():
         if k not in own:
             report.unexpected.append(k)
         elif own[k].shape != v.shape:
-            report.mismatched.append(k)
+            report.mismatched.append(f"{k}: checkpoint {_shape(v)} vs model {_shape(own[k])}")
         else:
-            usable[k] = v
             report.loaded.append(k)
     report.missing = [k for k in own if k not in state]
-    module.load_state_dict(usable, strict=False)
+    return report
+
+
+def strict_problems(report: InitReport) -> list[str]:
+    """What a strict ``init_from`` refuses: shape mismatches anywhere, missing / unexpected keys
+    outside the planner."""
+    problems = []
+    if report.mismatched:
+        problems.append(f"{len(report.mismatched)} tensors of another shape ({_named(report.mismatched)})")
+    for name in ("missing", "unexpected"):
+        keys = [k for k in getattr(report, name) if not k.startswith(PLANNER)]
+        if keys:
+            problems.append(f"{len(keys)} {name} keys outside the planner ({_named(keys)})")
+    return problems
+
+
+def init_from(module: nn.Module, path: str | Path, strict: bool = True) -> InitReport:
+    """Load the ``state_dict`` of checkpoint ``path`` into ``module`` and log the report. ``strict``:
+    ValueError naming the keys when :func:`strict_problems` finds any (e.g. a checkpoint of another
+    model size), nothing loaded; otherwise only the matching tensors are loaded."""
+    state = read_checkpoint(path)["state_dict"]
+    report = compare_state(module.state_dict(), state)
+    problems = strict_problems(report)
+    if strict and problems:
+        raise ValueError(
+            f"init_from {path}: the checkpoint does not fit this model: {'; '.join(problems)}. "
+            "Pass init_from_strict=false to load only the matching tensors"
+        )
+    module.load_state_dict({k: state[k] for k in report.loaded}, strict=False)
     log.info("init_from %s: %d tensors loaded", path, len(report.loaded))
     for name in ("missing", "unexpected", "mismatched"):
         keys = getattr(report, name)
@@ -64,10 +115,39 @@ def init_from(module: nn.Module, path: str | Path) -> InitReport:
     return report
 
 
+@dataclass(frozen=True)
+class Progress:
+    """Where a Lightning checkpoint stands: training epochs run (``processed``, as Lightning's fit
+    loop counts them when it decides whether to stop), optimizer steps, and the loggers' step
+    counter (the ``step`` column of metrics.csv)."""
+
+    epochs: int
+    global_step: int
+    log_step: int
+
+    @classmethod
+    def of(cls, ckpt: dict) -> Progress:
+        fit = ckpt.get("loops", {}).get("fit_loop", {})
+        epochs = fit.get("epoch_progress", {}).get("current", {}).get("processed", int(ckpt["epoch"]) + 1)
+        step = int(ckpt["global_step"])
+        log_step = fit.get("epoch_loop.state_dict", {}).get("_batches_that_stepped", step)
+        return cls(int(epochs), step, int(log_step))
+
+    def finished(self, max_epochs: int | None, max_steps: int | None = -1) -> bool:
+        """Whether a fit with these limits (Lightning's defaults for None) has nothing left to do."""
+        max_steps = -1 if max_steps is None else int(max_steps)
+        if max_epochs is None:
+            max_epochs = 1000 if max_steps == -1 else -1
+        return (max_steps != -1 and self.global_step >= max_steps) or (
+            max_epochs != -1 and self.epochs >= int(max_epochs)
+        )
+
+
 def resolve_resume(resume: bool | str | None, ckpt_dir: str | Path) -> str | None:
     """The checkpoint to resume from: None (fresh start), ``ckpt_dir/last.ckpt`` for ``True``,
-    or the given path. ValueError if that file does not exist. A fresh start (``resume`` false)
-    into a run directory that already holds ``last.ckpt`` is refused: it would overwrite it."""
+    or the given path; ValueError (:func:`read_checkpoint`) when that is not a readable
+    checkpoint. A fresh start (``resume`` false) into a run directory that already holds
+    ``last.ckpt`` is refused: it would overwrite it."""
     last = Path(ckpt_dir) / LAST
     if resume in (None, False):
         if last.is_file():
@@ -77,6 +157,8 @@ def resolve_resume(resume: bool | str | None, ckpt_dir: str | Path) -> str | Non
             )
         return None
     path = last if resume is True else Path(str(resume))
-    if not path.is_file():
-        raise ValueError(f"resume: checkpoint not found: {path}")
+    try:
+        read_checkpoint(path)
+    except ValueError as err:
+        raise ValueError(f"resume: {err}") from None
     return str(path)
