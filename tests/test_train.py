@@ -77,6 +77,29 @@ def test_init_from_loads_matching_weights_and_reports_keys(data_root, perception
     assert any(k.startswith("model.encoder.") for k in report.loaded)
 
 
+def test_init_from_another_model_size_is_refused_unless_non_strict(data_root, perception_run):
+    log_dir, run_dir, _ = perception_run
+    ckpt = run_dir / "checkpoints" / "last.ckpt"
+    wider = ["experiment=table1_ntt", "model.map_decoder.ffn_dim=128"]  # the checkpoint's is 64
+    module = NTTLitModule.from_config(compose_train(data_root, log_dir, *wider))
+    before = {k: v.clone() for k, v in module.state_dict().items()}
+    with pytest.raises(ValueError, match=r"another shape \(model\.map_decoder\.") as err:
+        init_from(module, ckpt)
+    assert "checkpoint [64, 32] vs model [128, 32]" in str(err.value) and "init_from_strict=false" in str(
+        err.value
+    )
+    assert all(torch.equal(v, before[k]) for k, v in module.state_dict().items())  # nothing loaded
+    report = init_from(module, ckpt, strict=False)
+    assert report.mismatched and all(k.startswith("model.map_decoder.") for k in report.mismatched)
+    assert any(k.startswith("model.encoder.") for k in report.loaded)
+    # a key outside the planner that the checkpoint lacks (another depth) is refused too
+    deeper = NTTLitModule.from_config(
+        compose_train(data_root, log_dir, "experiment=table1_ntt", "model.map_decoder.num_layers=2")
+    )
+    with pytest.raises(ValueError, match="missing keys outside the planner"):
+        init_from(deeper, ckpt)
+
+
 def test_e2e_from_perception_then_eval_reproduces_the_metrics(data_root, perception_run):
     log_dir, _, _ = perception_run
     cfg = compose_train(data_root, log_dir, "experiment=table1_ntt")  # init_from = perception last.ckpt
