@@ -8,7 +8,7 @@ import math
 import hydra
 import pytest
 import torch
-from test_train import compose_train
+from tiny_config import compose_train
 
 from ntt.evaluation.nav_perturb import NavPerturbation
 from ntt.evaluation.runner import MODEL, evaluate, evaluate_perturbations

@@ -13,7 +13,7 @@ from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 from lightning.pytorch import Trainer
 from planner_scene import fake_scene
-from test_train import TINY_DATA, TINY_MODEL
+from tiny_config import TINY_DATA, TINY_MODEL
 from torch.utils.data import DataLoader
 
 from ntt.evaluation.loading import load_module

@@ -12,7 +12,7 @@ from pathlib import Path
 import matplotlib.image as mpimg
 import numpy as np
 import pytest
-from test_train import compose_train
+from tiny_config import compose_train
 
 from ntt.cli.train import train
 
