@@ -87,7 +87,10 @@ def families(o: dict, b: dict) -> dict[str, tuple[object, Callable[[object], Non
     return {
         "l2 (PlanL2)": (PlanL2(), lambda m: m.update(plan, gt, gm)),
         "col_box (PlanCollision box)": (PlanCollision(mode="box"), lambda m: m.update(plan, gt, gm, *agents)),
-        "col_vad (PlanCollision vad)": (PlanCollision(mode="vad"), lambda m: m.update(plan, gt, gm, *agents)),
+        "col_vad (PlanCollision vad)": (
+            PlanCollision(mode="vad"),
+            lambda m: m.update(plan, gt, gm, *agents, agent_class=b["agent_class"]),
+        ),
         "offroad + boundary_cross": (OffRoad(), lambda m: m.update(plan, gt, gm, *road)),
         "heading": (HeadingError(), lambda m: m.update(plan, gt, gm, b["nav_path"])),
         "target": (TargetError(), lambda m: m.update(o["target_point"], gt, gm)),

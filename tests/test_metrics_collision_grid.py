@@ -1,15 +1,32 @@
-"""VAD occupancy-grid collision: hand-worked cells and a slow reference that builds VAD's grid."""
+"""VAD occupancy-grid collision: hand-worked cells, OpenCV 4.7's fillPoly rule and VAD's own code.
+
+The VAD checks compare against what a line-by-line port of VAD (tests/vad_reference.py) gives
+with the real ``cv2.fillPoly`` of OpenCV 4.7.0.72, recorded in tests/data/vad_cv47_reference.npz
+by scripts/make_vad_reference.py (OpenCV 4.7 needs numpy < 2, so it is not in the project venv),
+and against the same port run here (real cv2 when 4.7 is importable, else its numpy port).
+"""
 
 from __future__ import annotations
 
 import math
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
+import vad_reference as ref
 
-from ntt.metrics.collision_grid import VADGrid, footprint_cells, footprint_grid_cells, grid_collisions
-from ntt.metrics.planning import PlanCollision, ego_agent_collisions, plan_headings
+from ntt.data.scenario import CYCLIST, OBSTACLE, PEDESTRIAN, VEHICLE
+from ntt.metrics.collision_grid import (
+    VADGrid,
+    agent_corner_pixels,
+    fill_poly_covers,
+    footprint_cells,
+    footprint_grid_cells,
+    grid_collisions,
+)
+from ntt.metrics.planning import PlanCollision, ego_agent_collisions, full_future, plan_headings
 
 T = 6
 L, W = 4.084, 1.85
@@ -54,9 +71,10 @@ def _agents(boxes):
     return box, fut, torch.ones(1, len(boxes), 1, dtype=torch.bool)
 
 
-def _grid_hit(wp, boxes, **grid):
+def _grid_hit(wp, boxes, cls=VEHICLE, **grid):
     box, fut, valid = _agents(boxes)
-    return bool(grid_collisions(torch.tensor([[wp]]), box, fut, valid, L, W, VADGrid(**grid))[0, 0])
+    classes = torch.full(box.shape[:2], cls)
+    return bool(grid_collisions(torch.tensor([[wp]]), box, fut, valid, classes, L, W, VADGrid(**grid))[0, 0])
 
 
 def _box_hit(wp, heading, boxes):
@@ -116,110 +134,141 @@ def _straight(B, y=0.0):
     return gt, torch.ones(B, T, dtype=torch.bool)
 
 
-def test_plan_collision_vad_mode_gt_exclusion_and_masks():
+def test_agent_corners_round_half_to_even():
+    # x = 10 m, y = 0: column (0 + 50) / 0.5 = 100, row (50 - 10) / 0.5 = 80; a 1.5 x 0.5 m box
+    # reaches rows 80 -+ 1.5 -> 78.5 / 81.5 and columns 100 -+ 0.5: np.round gives 78, 82, 100, 100
+    box = torch.tensor([[[10.0, 0.0, 1.5, 0.5, 0.0]]])
+    fut = torch.tensor([[[[10.0, 0.0, 0.0]]]])
+    corners = agent_corner_pixels(box, fut, VADGrid())[0, 0, 0]
+    assert corners.tolist() == [[100, 78], [100, 82], [100, 82], [100, 78]]  # (column, row)
+
+
+def test_fill_poly_47_edge_rule_hand_worked():
+    # quad (3, 4) (5, 3) (6, 5) (4, 5): scanline rows 3..4 (half-open: row 5 ends both edges):
+    # row 3 -> [5, 5]; row 4 -> [3, floor(5 + 0.5)] = [3, 5]; the outline adds row 5 (4..6) and the
+    # line (5, 3) -> (6, 5) passes (5, 4), not (6, 4). OpenCV 4.8 also sets (6, 4).
+    quad = torch.tensor([[3, 4], [5, 3], [6, 5], [4, 5]])
+    yy, xx = torch.meshgrid(torch.arange(9), torch.arange(9), indexing="ij")
+    got = fill_poly_covers(quad, torch.stack([xx, yy], -1)[..., None, :].squeeze(-2), 9, 9)
+    expected = torch.zeros(9, 9, dtype=torch.bool)
+    expected[3, 5] = True
+    expected[4, 3:6] = True
+    expected[5, 4:7] = True
+    assert torch.equal(got, expected)
+    img = np.zeros((9, 9))
+    ref.fill_poly_47(img, [quad.numpy()], 1.0)
+    assert np.array_equal(img.astype(bool), expected.numpy())
+
+
+_FIXTURE = np.load(Path(__file__).parent / "data" / "vad_cv47_reference.npz")
+
+
+def test_fill_poly_matches_opencv_47_on_random_quads():
+    """Every recorded quad (any yaw, thin, folded by the rounding, across the image edges) fills
+    the very pixels OpenCV 4.7.0.72 set; so does the numpy port of the reference."""
+    assert str(_FIXTURE["opencv_version"]).startswith("4.7.")
+    rows, cols = (int(v) for v in _FIXTURE["quad_image"])
+    quads = torch.from_numpy(_FIXTURE["quads"].astype(np.int64))
+    yy, xx = torch.meshgrid(torch.arange(rows), torch.arange(cols), indexing="ij")
+    got = fill_poly_covers(quads[:, None, None], torch.stack([xx, yy], -1)[None], cols, rows)
+    digest = np.stack([ref.mask_digest(m) for m in got.numpy()])
+    assert (digest != _FIXTURE["quad_mask_digest"]).any(axis=1).sum() == 0
+    for q, want in list(zip(_FIXTURE["quads"], _FIXTURE["quad_mask_digest"], strict=True))[:300]:
+        img = np.zeros((rows, cols))
+        ref.fill_poly_47(img, [q], 1.0)
+        assert np.array_equal(ref.mask_digest(img), want)
+
+
+def _tensors(scene):
+    return {k: torch.from_numpy(v) for k, v in scene.items()}
+
+
+def _ours_per_sample(S):
+    """(S, 3) per-sample VAD values of our implementation and (S, 6) its per-step scores."""
+    valid = S["agent_future_mask"] & S["agent_mask"][..., None]
+    args = (S["agent_box"], S["agent_future"], valid, S["agent_class"], L, W)
+    scored = grid_collisions(S["plan"], *args) & ~grid_collisions(S["gt"][..., :2], *args)
+    keep = full_future(S["gt_mask"], None)
+    per = torch.stack([scored[:, :k].double().mean(1) for k in (2, 4, 6)], 1) * keep[:, None]
+    return per.numpy(), scored & keep[:, None]
+
+
+def test_vad_mode_matches_vad_with_opencv_47():
+    """400 random scenes (half on a 0.25 m lattice, on cell and rounding boundaries): the same
+    per-sample values at every horizon as VAD's code with OpenCV 4.7.0.72, and the same means."""
+    scene = ref.make_scenes(int(_FIXTURE["scene_seed"]), int(_FIXTURE["scene_count"]))
+    assert ref.scene_digest(scene) == str(_FIXTURE["scene_sha256"])  # the recorded scenes
+    S = _tensors(scene)
+    per, _ = _ours_per_sample(S)
+    assert (per != _FIXTURE["per_sample"]).sum(axis=0).tolist() == [0, 0, 0]
+    m = PlanCollision(mode="vad")
+    for sl in (slice(0, 150), slice(150, None)):
+        m.update(*(S[k][sl] for k in _ARGS), agent_class=S["agent_class"][sl])
+    out = m.compute()
+    want = 100 * _FIXTURE["mean"]
+    assert [out[f"col_{h}s"].item() for h in (1, 2, 3)] == pytest.approx(want.tolist(), rel=1e-6)
+    assert want.min() > 2  # the scenes do collide (and 281 of the 400 GTs collide at some step)
+
+
+_ARGS = ("plan", "gt", "gt_mask", "agent_box", "agent_future", "agent_future_mask", "agent_mask")
+
+
+def test_vad_mode_matches_the_slow_vad_port_step_by_step():
+    """The line-by-line VAD port (real cv2 4.7 when importable) on other scenes, per step."""
+    fill_poly, _name = ref.reference_fill_poly()
+    scene = ref.make_scenes(7, 40)
+    want, _ = ref.vad_plan_obj_box_col(scene, fill_poly)
+    per, scored = _ours_per_sample(_tensors(scene))
+    assert (per != want).sum(axis=0).tolist() == [0, 0, 0]
+    assert scored.any()
+
+
+def _straight(B, y=0.0):
+    gt = torch.zeros(B, T, 3)
+    gt[..., 0] = 2.0 * torch.arange(1, T + 1)
+    gt[..., 1] = y
+    return gt, torch.ones(B, T, dtype=torch.bool)
+
+
+def test_plan_collision_vad_denominator_and_classes_hand_worked():
     gt, mask = _straight(1)  # GT at x = 2, 4, .., 12 on y = 0
     plan = gt[..., :2].clone()
     plan[..., 1] = 6.0
     fut = torch.full((1, 2, T, 3), 100.0)
     fut[..., 2] = 0.0
     fut[0, 0, 2, :2] = torch.tensor([6.0, 6.0])  # on the plan at step 3 only
-    fut[0, 1, 4, :2] = torch.tensor([10.0, 0.0])  # on the GT (not the plan) at step 5: step 5 not counted
+    fut[0, 1, 4, :2] = torch.tensor([10.0, 0.0])  # on the GT (not the plan) at step 5
     box = torch.tensor([[[6.0, 6.0, 2.0, 2.0, 0.0], [10.0, 0.0, 2.0, 2.0, 0.0]]])
     fmask, amask = torch.ones(1, 2, T, dtype=torch.bool), torch.ones(1, 2, dtype=torch.bool)
+    cls = torch.tensor([[VEHICLE, PEDESTRIAN]])
     m = PlanCollision(mode="vad")
-    m.update(plan, gt, mask, box, fut, fmask, amask)
+    m.update(plan, gt, mask, box, fut, fmask, amask, agent_class=cls)
     out = m.compute()
+    # VAD: per-step scores 0 0 1 0 0 0 (step 5's GT collision scores 0 and stays in the
+    # denominator): 0/2, 1/4, 1/6 (the old counted-steps rate gave 1/5 at 3 s)
     assert out["col_1s"] == 0.0 and out["col_2s"] == pytest.approx(25.0)
-    assert out["col_3s"] == pytest.approx(20.0)  # 1 hit of the 5 counted steps
+    assert out["col_3s"] == pytest.approx(100 / 6)
+    # a second sample whose GT collides at every step counts as 0: the means halve
+    gt2 = gt.clone()
+    fut2 = fut.clone()
+    fut2[0, 1, :, :2] = gt2[0, :, :2]  # the pedestrian on the GT at every step
+    m.update(plan, gt2, mask, box, fut2, fmask, amask, agent_class=cls)
+    out = m.compute()
+    assert out["col_2s"] == pytest.approx(12.5) and out["col_3s"] == pytest.approx(100 / 12)
+    # obstacles (barriers, cones) are not drawn; cyclists are
+    for c, rate in ((OBSTACLE, 0.0), (CYCLIST, 25.0)):
+        m = PlanCollision(mode="vad")
+        m.update(plan, gt, mask, box, fut, fmask, amask, agent_class=torch.tensor([[c, OBSTACLE]]))
+        assert m.compute()["col_2s"] == pytest.approx(rate)
     m.reset()
     fmask[0, 0, 2] = False  # the agent is absent at step 3
-    m.update(plan, gt, mask, box, fut, fmask, amask)
-    m.update(plan, gt, mask, box, fut, torch.ones_like(fmask), torch.tensor([[False, True]]))  # padded
+    m.update(plan, gt, mask, box, fut, fmask, amask, agent_class=cls)
+    m.update(plan, gt, mask, box, fut, torch.ones_like(fmask), torch.tensor([[False, True]]), agent_class=cls)
     assert m.compute()["col_3s"] == 0.0
+    with pytest.raises(ValueError, match="agent_class"):
+        m.update(plan, gt, mask, box, fut, fmask, amask)
     with pytest.raises(ValueError, match="mode"):
         PlanCollision(mode="grid")
-
-
-# ---------------------------------------------------------------- slow reference (VAD, literally)
-
-
-def _vad_occupancy(box, fut, valid, t, n=200, res=0.5):
-    """(n, n) occupancy at step t of one sample: a cell when its point is inside a valid box."""
-    i, j = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
-    px, py = n / 2 * res - res * i, n / 2 * res - res * j  # rows along x (front first), columns -y
-    occ = np.zeros((n, n), dtype=bool)
-    for a in range(box.shape[0]):
-        if not valid[a, t]:
-            continue
-        x, y, yaw = fut[a, t]
-        c, s = math.cos(yaw), math.sin(yaw)
-        lx, ly = c * (px - x) + s * (py - y), -s * (px - x) + c * (py - y)
-        occ |= (np.abs(lx) <= box[a, 2] / 2) & (np.abs(ly) <= box[a, 3] / 2)
-    return occ
-
-
-def _vad_single_coll(traj, occ_per_step, n=200, res=0.5):
-    """VAD's evaluate_single_coll on our axes: traj (T, 2) x forward, y left."""
-    bx = -n / 2 * res + res / 2
-    pts = np.array(
-        [[-L / 2 + 0.5, W / 2], [L / 2 + 0.5, W / 2], [L / 2 + 0.5, -W / 2], [-L / 2 + 0.5, -W / 2]]
-    )
-    pts = (pts - bx) / res
-    r, c = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")  # skimage polygon: integer points inside
-    inside = (r >= pts[:, 0].min() - 1e-9) & (r <= pts[:, 0].max() + 1e-9)
-    inside &= (c >= pts[:, 1].min() - 1e-9) & (c <= pts[:, 1].max() + 1e-9)
-    rr, cc = r[inside], c[inside]
-    lidar = np.stack([-traj[:, 1], traj[:, 0]], -1)  # VAD's LiDAR frame: X right, Y forward
-    trajs_ = lidar[:, None, ::-1] / res + np.stack([rr, cc], -1)  # VAD swaps (X, Y) -> (Y, X)
-    rows = np.clip((n - trajs_[..., 0]).astype(np.int32), 0, n - 1)
-    cols = np.clip(trajs_[..., 1].astype(np.int32), 0, n - 1)
-    return np.array([occ_per_step[t][rows[t], cols[t]].any() for t in range(len(traj))])
-
-
-def _vad_reference(plan, gt, gt_mask, box, fut, fmask, amask):
-    rate, count = np.zeros(3), np.zeros(3)
-    for b in range(plan.shape[0]):
-        if not gt_mask[b].all():
-            continue
-        valid = fmask[b] & amask[b][:, None]
-        occ = [_vad_occupancy(box[b], fut[b], valid, t) for t in range(T)]
-        plan_hit, gt_hit = _vad_single_coll(plan[b], occ), _vad_single_coll(gt[b, :, :2], occ)
-        for i, k in enumerate((2, 4, 6)):
-            counted = ~gt_hit[:k]
-            if counted.any():
-                rate[i] += plan_hit[:k][counted].mean()
-                count[i] += 1
-    return 100 * rate / np.maximum(count, 1)
-
-
-@pytest.mark.parametrize("seed", [0, 1])
-def test_vad_mode_matches_slow_grid_reference(seed):
-    g = torch.Generator().manual_seed(seed)
-    B, A = 10, 8
-    gt = torch.zeros(B, T, 3)
-    gt[..., :2] = torch.cumsum(torch.randn(B, T, 2, generator=g) + torch.tensor([3.0, 0.0]), dim=1)
-    plan = gt[..., :2] + torch.randn(B, T, 2, generator=g) * 1.5
-    plan[0] += torch.tensor([45.0, 0.0])  # past the +50 m edge: clipped onto the border
-    gt_mask = torch.rand(B, T, generator=g) > 0.05
-    fut = torch.zeros(B, A, T, 3)
-    fut[..., :2] = (torch.rand(B, A, 1, 2, generator=g) - 0.5) * torch.tensor([24.0, 8.0]) + torch.tensor(
-        [8.0, 0.0]
-    )
-    fut[..., :2] = fut[..., :2] + torch.cumsum(torch.randn(B, A, T, 2, generator=g) * 0.7, dim=2)
-    fut[0, 0, :, :2] = torch.tensor([49.8, 0.0])  # on the border row
-    fut[..., 2] = torch.rand(B, A, T, generator=g) * 2 * math.pi - math.pi
-    box = torch.cat([fut[:, :, 0, :2], 1 + 4 * torch.rand(B, A, 2, generator=g), fut[:, :, 0, 2:3]], -1)
-    fmask = torch.rand(B, A, T, generator=g) > 0.2
-    amask = torch.rand(B, A, generator=g) > 0.1
-
-    m = PlanCollision(mode="vad")
-    for sl in (slice(0, 4), slice(4, B)):
-        m.update(plan[sl], gt[sl], gt_mask[sl], box[sl], fut[sl], fmask[sl], amask[sl])
-    args = (plan, gt, gt_mask, box, fut, fmask, amask)
-    ref = _vad_reference(*(a.numpy() for a in args))
-    out = m.compute()
-    assert [out[f"col_{h}s"].item() for h in (1, 2, 3)] == pytest.approx(ref.tolist(), abs=1e-4)
-    assert ref.max() > 0
 
 
 def test_vad_and_box_modes_differ_on_a_sideways_plan():
@@ -237,6 +286,6 @@ def test_vad_and_box_modes_differ_on_a_sideways_plan():
     rates = {}
     for mode in PlanCollision.MODES:
         m = PlanCollision(mode=mode)
-        m.update(plan, gt, mask, box, fut, fmask, amask)
+        m.update(plan, gt, mask, box, fut, fmask, amask, agent_class=torch.tensor([[VEHICLE]]))
         rates[mode] = m.compute()["col_2s"].item()
     assert rates == {"box": 0.0, "vad": pytest.approx(25.0)}

@@ -10,7 +10,7 @@ same values as one instance per subset fed ``where``). ``compute()`` gives pytho
 * ``l2_stp3_{1,2,3}s`` / ``l2_stp3_avg`` (average up to t, ST-P3 / VAD) and ``l2_uniad_{1,2,3}s`` /
   ``l2_uniad_avg`` (at t, UniAD) from :class:`~ntt.metrics.planning.PlanL2`;
 * ``col_<mode>_{1,2,3}s`` / ``col_<mode>_avg`` per collision mode (``box``: exact oriented boxes,
-  ``vad``: VAD's occupancy grid) from :class:`~ntt.metrics.planning.PlanCollision`;
+  ``vad``: VAD's ``plan_obj_box_col`` exactly) from :class:`~ntt.metrics.planning.PlanCollision`;
 * ``offroad_*`` and ``boundary_cross_*`` (:class:`~ntt.metrics.offroad.OffRoad`),
   ``heading_err_deg`` / ``heading_err_gt_deg`` (:class:`~ntt.metrics.heading.HeadingError`, judged
   against ``reference_nav``: the CLEAN navigation path);
@@ -35,7 +35,7 @@ from ntt.metrics.heading import HeadingError
 from ntt.metrics.map_ap import MapAP
 from ntt.metrics.motion import MotionMetrics
 from ntt.metrics.offroad import OffRoad
-from ntt.metrics.planning import HORIZONS_S, PlanCollision, PlanL2
+from ntt.metrics.planning import HEADING_MIN_STEP, HORIZONS_S, PlanCollision, PlanL2
 from ntt.metrics.subsets import SUBSETS, check_subsets, subset_masks
 from ntt.metrics.target import TargetError
 
@@ -71,7 +71,8 @@ class EvalSuite(nn.Module):
         target: score ``target_point`` when the outputs have one.
         target_miss_m: miss threshold (m) of ``target_miss``.
         vad_grid: geometry of the ``vad`` collision grid (default :class:`VADGrid`).
-        min_step: move (m) below which a waypoint keeps the previous heading.
+        min_step: move (m) below which a waypoint keeps the previous heading (``box`` collision
+            and heading error; default :data:`~ntt.metrics.planning.HEADING_MIN_STEP`).
         map_thresholds, map_score_threshold: MapAP's Chamfer thresholds (m) and score cut.
         det_thresholds: DetectionAP's centre-distance thresholds (m).
         motion_match_radius, motion_miss_threshold, motion_score_threshold: MotionMetrics' settings.
@@ -87,7 +88,7 @@ class EvalSuite(nn.Module):
         target: bool = True,
         target_miss_m: float = 2.0,
         vad_grid: VADGrid | None = None,
-        min_step: float = 1e-2,
+        min_step: float = HEADING_MIN_STEP,
         map_thresholds: tuple[float, ...] = (0.5, 1.0, 1.5),
         map_score_threshold: float = 0.0,
         det_thresholds: tuple[float, ...] = (0.5, 1.0, 2.0, 4.0),
@@ -157,7 +158,7 @@ class EvalSuite(nn.Module):
             g = self.groups[name]
             g["l2"].update(plan, gt, gt_mask, where)
             for mode in self.collision_modes:
-                g[f"col_{mode}"].update(plan, gt, gt_mask, *agents, where)
+                g[f"col_{mode}"].update(plan, gt, gt_mask, *agents, where, agent_class=batch["agent_class"])
             g["offroad"].update(plan, gt, gt_mask, *road, where)
             g["heading"].update(plan, gt, gt_mask, reference_nav, where)
             if self.target and "target_point" in outputs:

@@ -45,7 +45,7 @@ class PlanMetrics(nn.Module):
         turning = batch["turning"].bool()  # LEAK (from GT future): subset selection only
         for l2, col, where in ((self.l2, self.col, None), (self.l2_turn, self.col_turn, turning)):
             l2.update(plan, gt, mask, where=where)
-            col.update(plan, gt, mask, *agents, where=where)
+            col.update(plan, gt, mask, *agents, where=where, agent_class=batch["agent_class"])
 
     def compute_and_reset(self) -> dict[str, Tensor]:
         """L2 and collision keys, plus ``samples``: the number of samples (all processes) the L2

@@ -1,36 +1,39 @@
-"""VAD / ST-P3 occupancy-grid collision (``PlanningMetric.evaluate_single_coll``), vectorized.
+"""VAD / ST-P3 occupancy-grid collision (hustvl/VAD ``metric_stp3.py``), vectorized, bit for bit.
 
 VAD checks the planned ego footprint against a bird's-eye occupancy grid of the ground-truth
-agents at each future step. This module reproduces its geometry exactly, with the grid centred
-on the ego at t0 (ego frame here: x forward, y left; VAD's LiDAR frame is x right, y forward, so
-VAD's row axis is our x and its column axis our -y):
+agents at each future step. This module reproduces its code exactly (checked against a
+line-by-line port of VAD that calls the real ``cv2.fillPoly`` of OpenCV 4.7.0.72, the version
+pinned in VAD's ``requirements.txt``; tests/test_metrics_collision_grid.py). Ego frame here:
+x forward, y left; VAD's LiDAR frame is X right (= -y), Y forward (= x).
 
 * **Grid** (:class:`VADGrid`): ``n x n`` cells of ``res`` m over ``[-R, R]`` (VAD: R = 50 m,
   res = 0.5 m, n = 200). Cell (row ``i``, column ``j``) stands for the point
-  ``x = R - res * i``, ``y = R - res * j``: VAD draws the agent boxes with ``cv2.fillPoly`` at
-  ``(X + R) / res`` (columns) and ``(R - Y) / res`` (rows), integer pixels being the cell
-  points. A cell is **occupied** when that point lies inside (or on the edge of) a GT agent box
-  rotated by the agent's yaw (VAD rounds the box corners to whole cells before filling; the
-  exact point-in-box test differs from it only at box edges).
+  ``x = R - res * i``, ``y = R - res * j``.
+* **Agents** (:func:`agent_corner_pixels`, VAD's ``_get_poly_region_in_image``): the 4 corners of
+  each GT agent box (length along its yaw) go to VAD's image frame, column ``(X + R) / res``,
+  row ``(R - Y) / res``, and are **rounded** to integer pixels (``np.round``: half to even, then
+  int32). Only vehicles, pedestrians and cyclists are drawn (:data:`VAD_DRAWN_CLASSES`).
+* **Filling** (:func:`fill_poly_covers`): a pixel is occupied when OpenCV 4.7's ``fillPoly``
+  (``LINE_8``, no shift) sets it for one of those integer quads: the union of (a) the 4 outline
+  segments drawn with OpenCV's 8-connected line iterator (left to right, after ``clipLine`` to
+  the image) and (b) the scanline fill: row ``y`` gets the columns between each pair of sorted
+  edge crossings ``x`` (16.16 fixed point, ``dx`` truncated), from ``ceil`` to ``floor``, over the
+  half-open edge rows ``y0 <= y < y1``. OpenCV 4.8 changed this rule (it fills other pixels for
+  about 12 % of random quads), so the version matters.
 * **Footprint** (:func:`footprint_cells`): the ego rectangle, ``length`` along x shifted
   ``shift`` = 0.5 m forward and ``width`` along y, **never rotated**, rasterized once in VAD's
   index space ``(p - (-R + res / 2)) / res``: the integer cells ``(rr, cc)`` inside or on the
-  rectangle (as ``skimage.draw.polygon``).
+  rectangle (as ``skimage.draw.polygon``; the nuScenes ego 4.084 x 1.85 m has no cell on its edge).
 * **Placement** (:func:`footprint_grid_cells`): at waypoint ``(x, y)`` the footprint cells are
   ``row = int(n - (x / res + rr))`` and ``col = int(-y / res + cc)``, where ``int`` truncates
   toward zero (numpy ``astype(np.int32)``), then both are **clipped** to ``[0, n - 1]``: footprint
-  cells beyond the grid are piled onto its border cells (VAD does the same). Because the
-  truncated sums are positive inside the grid, the truncation acts as a floor there: a waypoint
-  0.3 m left (``-y / res = -0.6``) moves the footprint one column, 0.3 m right does not.
+  cells beyond the grid are piled onto its border cells (VAD does the same).
 * A step **collides** when any placed footprint cell is occupied at that step.
 
-Differences from VAD's evaluation left on purpose (shared with ``mode="box"``, see
-:mod:`ntt.metrics.planning`): the rate is over the counted (GT-collision-free) steps, where VAD
-divides its hits by all steps up to t; every valid GT agent is drawn, where VAD draws nuScenes
-vehicles and pedestrians only (no barriers / cones).
-
 Only the occupancy of the placed footprint cells is needed, so the grid is never built: each
-placed cell's point is tested against every valid agent box, one tensor op for the whole batch.
+placed cell is tested against every drawn agent quad, one tensor op for the whole batch. VAD
+computes in float32 from its own data pipeline; here the corners are computed in float64 from
+the ego-frame inputs.
 """
 
 from __future__ import annotations
@@ -41,7 +44,15 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
+from ntt.data.scenario import CYCLIST, PEDESTRIAN, VEHICLE
+
 _EDGE_EPS = 1e-9  # inclusive-edge tolerance when rasterizing the footprint (cell units)
+_FIX = 16  # OpenCV's XY_SHIFT: polygon edge crossings in 16.16 fixed point
+
+# VAD draws nuScenes categories 'vehicle' [14..23] and 'human' [2..8] of its category table
+# (all vehicle.* incl. bicycle / motorcycle, all human.pedestrian.*), not animals, barriers,
+# cones, debris or bicycle racks. On our classes: vehicle, pedestrian, cyclist; not obstacle.
+VAD_DRAWN_CLASSES = (VEHICLE, PEDESTRIAN, CYCLIST)
 
 
 @dataclass(frozen=True)
@@ -103,27 +114,104 @@ def footprint_grid_cells(xy: Tensor, footprint: Tensor, grid: VADGrid) -> tuple[
     return rows, cols
 
 
-def cell_points(rows: Tensor, cols: Tensor, grid: VADGrid) -> Tensor:
-    """Ego-frame points (..., 2) (m, float64) that grid cells (rows, cols) stand for."""
-    return torch.stack(
-        [grid.half_range - grid.res * rows.double(), grid.half_range - grid.res * cols.double()], -1
-    )
-
-
-def points_in_agent_boxes(
-    points: Tensor, agent_box: Tensor, agent_future: Tensor, agent_valid: Tensor
-) -> Tensor:
-    """(B, T, N) bool: point ``points[b, t, k]`` (B, T, N, 2) lies inside or on the edge of a valid
-    GT agent box at step t. agent_box (B, A, 5) gives length / width (columns 2, 3); agent_future
-    (B, A, T, 3) x, y, yaw per step; agent_valid (B, A, T) bool."""
+def agent_corner_pixels(agent_box: Tensor, agent_future: Tensor, grid: VADGrid) -> Tensor:
+    """(B, A, T, 4, 2) int64 corners (column, row) of the GT agent boxes in VAD's image frame,
+    rounded to pixels as VAD's ``_get_poly_region_in_image``. agent_box (B, A, 5) gives length /
+    width (columns 2, 3); agent_future (B, A, T, 3) ego-frame x, y, yaw per step."""
     fut = agent_future.double()
-    d = points.double()[:, None] - fut[..., None, :2]  # (B, A, T, N, 2)
-    c, s = fut[..., 2:3].cos(), fut[..., 2:3].sin()  # (B, A, T, 1)
-    lx = c * d[..., 0] + s * d[..., 1]  # box frame
-    ly = -s * d[..., 0] + c * d[..., 1]
-    half = agent_box[..., 2:4].double()[:, :, None, None, :] / 2  # (B, A, 1, 1, 2)
-    inside = (lx.abs() <= half[..., 0]) & (ly.abs() <= half[..., 1]) & agent_valid.bool()[..., None]
-    return inside.any(dim=1)
+    trans_x, trans_y = -fut[..., 1:2], fut[..., 0:1]  # LiDAR frame: X = -y, Y = x
+    yaw = fut[..., 2:3] + math.pi / 2  # LiDAR-frame yaw, from X
+    half_l = agent_box[..., 2].double()[:, :, None, None] / 2  # (B, A, 1, 1)
+    half_w = agent_box[..., 3].double()[:, :, None, None] / 2
+    lx = half_l * torch.tensor([1.0, -1.0, -1.0, 1.0], dtype=torch.float64, device=fut.device)
+    ly = half_w * torch.tensor([1.0, 1.0, -1.0, -1.0], dtype=torch.float64, device=fut.device)
+    c, s = torch.cos(yaw), torch.sin(yaw)
+    cx = (c * lx + -s * ly) + trans_x  # rotation, then translation (VAD's matmul + trans_a)
+    cy = (s * lx + c * ly) + trans_y
+    start, res = -grid.half_range + grid.res / 2, grid.res
+    col = ((cx - start) + res / 2) / res  # VAD's lidar2cv: (X, -Y)
+    row = ((-cy - start) + res / 2) / res
+    return torch.stack([col, row], dim=-1).round().long()
+
+
+def _trunc_div(a: Tensor, b: Tensor) -> Tensor:
+    """C integer division (toward zero); a zero divisor gives 0 (branches that do not count)."""
+    return torch.div(a, torch.where(b == 0, 1, b), rounding_mode="trunc")
+
+
+def _clip_line(p1: Tensor, p2: Tensor, width: int, height: int) -> tuple[Tensor, Tensor, Tensor]:
+    """OpenCV's ``clipLine`` (Cohen-Sutherland with integer steps) of segments p1 -> p2 (..., 2)
+    int64 (x, y) to the image [0, width - 1] x [0, height - 1]: (visible, p1, p2)."""
+    x1, y1, x2, y2 = p1[..., 0], p1[..., 1], p2[..., 0], p2[..., 1]
+    right, bottom = width - 1, height - 1
+
+    def code(x: Tensor, y: Tensor) -> Tensor:
+        return (x < 0).long() + (x > right).long() * 2 + (y < 0).long() * 4 + (y > bottom).long() * 8
+
+    def xcode(x: Tensor) -> Tensor:
+        return (x < 0).long() + (x > right).long() * 2
+
+    c1, c2 = code(x1, y1), code(x2, y2)
+    partial = ((c1 & c2) == 0) & ((c1 | c2) != 0)
+    do = partial & ((c1 & 12) != 0)
+    a = torch.where(c1 < 8, 0, bottom)
+    x1 = torch.where(do, x1 + _trunc_div((a - y1) * (x2 - x1), y2 - y1), x1)
+    y1, c1 = torch.where(do, a, y1), torch.where(do, xcode(x1), c1)
+    do = partial & ((c2 & 12) != 0)
+    a = torch.where(c2 < 8, 0, bottom)
+    x2 = torch.where(do, x2 + _trunc_div((a - y2) * (x2 - x1), y2 - y1), x2)
+    y2, c2 = torch.where(do, a, y2), torch.where(do, xcode(x2), c2)
+    partial = partial & ((c1 & c2) == 0) & ((c1 | c2) != 0)
+    do = partial & (c1 != 0)
+    a = torch.where(c1 == 1, 0, right)
+    y1 = torch.where(do, y1 + _trunc_div((a - x1) * (y2 - y1), x2 - x1), y1)
+    x1, c1 = torch.where(do, a, x1), torch.where(do, 0, c1)
+    do = partial & (c2 != 0)
+    a = torch.where(c2 == 1, 0, right)
+    y2 = torch.where(do, y2 + _trunc_div((a - x2) * (y2 - y1), x2 - x1), y2)
+    x2, c2 = torch.where(do, a, x2), torch.where(do, 0, c2)
+    return (c1 | c2) == 0, torch.stack([x1, y1], -1), torch.stack([x2, y2], -1)
+
+
+def _on_line(p1: Tensor, p2: Tensor, q: Tensor, width: int, height: int) -> Tensor:
+    """(...) bool: pixel q (..., 2) (x, y) is drawn by OpenCV's ``Line`` (8-connected
+    ``LineIterator``, left to right) from p1 to p2 (..., 2) int64; all broadcast."""
+    visible, p1, p2 = _clip_line(p1, p2, width, height)
+    swap = p2[..., 0] < p1[..., 0]  # start at the left end (the first point when vertical)
+    start = torch.where(swap[..., None], p2, p1)
+    end = torch.where(swap[..., None], p1, p2)
+    dx, dy = end[..., 0] - start[..., 0], end[..., 1] - start[..., 1]
+    sy = torch.where(dy < 0, -1, 1)
+    steep = dy.abs() > dx
+    major, minor = torch.where(steep, dy.abs(), dx), torch.where(steep, dx, dy.abs())
+    # k-th pixel along the major axis; Bresenham's minor offset (err0 = D - 2d, step on err < 0)
+    # is the smallest m with 2 D m >= 2 d k - D, i.e. floor((2 d k + D - 1) / (2 D))
+    k = torch.where(steep, (q[..., 1] - start[..., 1]) * sy, q[..., 0] - start[..., 0])
+    m = torch.div(2 * minor * k + major - 1, (2 * major).clamp_min(1), rounding_mode="floor")
+    m = torch.where(major == 0, 0, m)
+    off_minor = torch.where(steep, q[..., 0] - start[..., 0], (q[..., 1] - start[..., 1]) * sy)
+    return visible & (k >= 0) & (k <= major) & (off_minor == m)
+
+
+def fill_poly_covers(corners: Tensor, q: Tensor, width: int, height: int) -> Tensor:
+    """(...) bool: pixel q (..., 2) int64 (x, y), inside the image, is set by OpenCV 4.7's
+    ``cv2.fillPoly(img, [corners], 1)`` (``LINE_8``, shift 0) of the integer quad ``corners``
+    (..., 4, 2) int64 (x, y) on a ``height x width`` image; corners and q broadcast."""
+    p0, p1 = corners.roll(1, dims=-2), corners  # edge i: vertex i - 1 -> vertex i
+    on_outline = _on_line(p0, p1, q[..., None, :], width, height).any(-1)
+    down = p0[..., 1] <= p1[..., 1]  # edge from its top (smaller y) to its bottom vertex
+    top, bot = torch.where(down[..., None], p0, p1), torch.where(down[..., None], p1, p0)
+    y0, y1 = top[..., 1], bot[..., 1]
+    dx = _trunc_div((bot[..., 0] - top[..., 0]) << _FIX, y1 - y0)
+    y = q[..., 1:2]
+    active = (y0 != y1) & (y0 <= y) & (y < y1)  # (..., 4)
+    x = (top[..., 0] << _FIX) + (y - y0) * dx
+    xs = torch.where(active, x, torch.iinfo(torch.int64).max).sort(dim=-1).values
+    n_active = active.sum(-1)
+    qx = q[..., 0] << _FIX
+    in_pair = lambda a, b: (xs[..., a] <= qx) & (qx <= xs[..., b])  # noqa: E731 ceil(a) <= q <= floor(b)
+    in_span = ((n_active >= 2) & in_pair(0, 1)) | ((n_active >= 4) & in_pair(2, 3))
+    return on_outline | in_span
 
 
 def grid_collisions(
@@ -131,14 +219,20 @@ def grid_collisions(
     agent_box: Tensor,
     agent_future: Tensor,
     agent_valid: Tensor,
+    agent_class: Tensor,
     ego_length: float,
     ego_width: float,
     grid: VADGrid | None = None,
 ) -> Tensor:
     """(B, T) bool: VAD's grid collision of the ego footprint placed at ``ego_xy`` (B, T, 2) with
-    the GT agents at each step (agent arguments as :func:`points_in_agent_boxes`)."""
+    the drawn GT agents at each step. agent_box (B, A, 5) (length / width in columns 2, 3);
+    agent_future (B, A, T, 3) x, y, yaw per step; agent_valid (B, A, T) bool; agent_class (B, A)."""
     grid = grid or VADGrid()
+    n = grid.size
     rows, cols = footprint_grid_cells(ego_xy, footprint_cells(ego_length, ego_width, grid), grid)
-    return points_in_agent_boxes(cell_points(rows, cols, grid), agent_box, agent_future, agent_valid).any(
-        dim=-1
-    )
+    q = torch.stack([cols, rows], dim=-1)  # (B, T, N, 2) pixels (x = column, y = row)
+    drawn = torch.isin(agent_class.long(), torch.tensor(VAD_DRAWN_CLASSES, device=agent_class.device))
+    valid = agent_valid.bool() & drawn[..., None]  # (B, A, T)
+    corners = agent_corner_pixels(agent_box, agent_future, grid).transpose(1, 2)  # (B, T, A, 4, 2)
+    covers = fill_poly_covers(corners[:, :, None], q[:, :, :, None], n, n)  # (B, T, N, A)
+    return (covers & valid.transpose(1, 2)[:, :, None]).any(-1).any(-1)

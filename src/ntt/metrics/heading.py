@@ -21,7 +21,7 @@ import torch
 from torch import Tensor
 from torchmetrics import Metric
 
-from ntt.metrics.planning import full_future, plan_headings, waypoint_moves
+from ntt.metrics.planning import HEADING_MIN_STEP, full_future, plan_headings, waypoint_moves
 
 MIN_SEGMENT = 1e-6  # m, path segments shorter than this have no direction and are skipped
 
@@ -51,13 +51,13 @@ class HeadingError(Metric):
     """``heading_err_deg`` (vs the reference path) and ``heading_err_gt_deg`` (vs the GT headings).
 
     ``update(plan (B, 6, 2), gt (B, 6, 3), gt_mask (B, 6), reference_path (B, P, 2), where (B,) |
-    None)``; ``min_step`` (m) is the move below which a waypoint keeps the previous heading and is
-    not scored (as :func:`plan_headings`).
+    None)``; ``min_step`` (m, default :data:`~ntt.metrics.planning.HEADING_MIN_STEP`) is the move
+    below which a waypoint keeps the previous heading and is not scored (as :func:`plan_headings`).
     """
 
     full_state_update = False
 
-    def __init__(self, min_step: float = 1e-2, **kwargs) -> None:
+    def __init__(self, min_step: float = HEADING_MIN_STEP, **kwargs) -> None:
         super().__init__(**kwargs)
         self.min_step = min_step
         for name in ("sum_path", "sum_gt", "count"):

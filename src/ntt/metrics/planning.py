@@ -10,15 +10,20 @@ Conventions (see NTT_METHOD.md section 7), with the 6 future key frames at 0.5 s
   **at-t** (UniAD default, keys ``l2_at_1s``...): the value at step ``2t`` only;
 * only samples with a full 3 s ground-truth future (every ``ego_future_mask`` step True) count;
   with no counted sample a value is NaN (not 0);
-* collision: the ego box is placed on every waypoint with the heading of the plan (direction of
-  travel from the previous waypoint, the first from the ego origin; a step that moves less than
-  ``min_step`` keeps the previous heading, starting at 0) and tested against the ground-truth
-  agent boxes at the same future step by exact oriented-box intersection (separating axes).
-  A step counts only when the ground-truth ego box does not collide at that step; the per-sample
-  value is the fraction of colliding counted steps up to t; reported in percent.
-  ``PlanCollision(mode="vad")`` replaces the exact box test (``mode="box"``) by VAD's occupancy
-  grid (:mod:`ntt.metrics.collision_grid`: unrotated footprint shifted 0.5 m forward, 0.5 m
-  cells), for the plan and the ground-truth exclusion alike.
+* collision, ``PlanCollision(mode="box")``: the ego box is placed on every waypoint with the
+  heading of the plan (:func:`plan_headings`: the direction of travel from the previous waypoint,
+  the first from the ego origin, where the waypoint moved at least :data:`HEADING_MIN_STEP`; else
+  the previous heading, starting from the current one, 0 in the ego frame) and tested against
+  every valid ground-truth agent box at the same future step by exact oriented-box intersection
+  (separating axes). A step counts only when the ground-truth ego box does not collide at that
+  step; the per-sample value is the fraction of colliding counted steps up to t (samples with no
+  counted step are left out);
+* collision, ``PlanCollision(mode="vad")``: VAD's ``plan_obj_box_col`` exactly
+  (:mod:`ntt.metrics.collision_grid`: occupancy grid of the GT vehicles, pedestrians and
+  cyclists, unrotated footprint shifted 0.5 m forward, 0.5 m cells). A step scores 1 when the
+  plan collides and the GT trajectory does not; the per-sample value is the mean over **all**
+  steps up to t (GT-colliding steps score 0 and stay in the denominator); every counted sample
+  counts, also one whose GT collides at every step (as 0); both reported in percent.
 """
 
 from __future__ import annotations
@@ -31,6 +36,10 @@ from ntt.metrics.collision_grid import VADGrid, grid_collisions
 
 HORIZONS_S = (1, 2, 3)
 STEPS_PER_SECOND = 2  # key frames at 0.5 s
+# m a waypoint must move from the previous one (0.5 s earlier) to get a heading of its own: 1 m/s.
+# Below it a plan's direction is noise (a stopped plan jitters by centimetres, which would turn the
+# box by any angle); the waypoint carries the last heading instead.
+HEADING_MIN_STEP = 0.5
 
 
 def full_future(gt_mask: Tensor, where: Tensor | None) -> Tensor:
@@ -75,15 +84,16 @@ def _moves(plan: Tensor) -> Tensor:
     return plan - torch.cat([torch.zeros_like(plan[:, :1]), plan[:, :-1]], dim=1)
 
 
-def waypoint_moves(plan: Tensor, min_step: float = 1e-2) -> Tensor:
+def waypoint_moves(plan: Tensor, min_step: float = HEADING_MIN_STEP) -> Tensor:
     """(B, T) bool: waypoint t of ``plan`` (B, T, 2) lies at least ``min_step`` m from the previous
     one (the first from the origin), i.e. it has a heading of its own in :func:`plan_headings`."""
     return _moves(plan).norm(dim=-1) >= min_step
 
 
-def plan_headings(plan: Tensor, min_step: float = 1e-2) -> Tensor:
+def plan_headings(plan: Tensor, min_step: float = HEADING_MIN_STEP) -> Tensor:
     """Heading (B, T) of each waypoint of ``plan`` (B, T, 2): direction from the previous waypoint
-    (the first from the origin); a move shorter than ``min_step`` m keeps the previous heading."""
+    (the first from the origin); a move shorter than ``min_step`` m keeps the previous heading
+    (the first such waypoint the current heading, 0 in the ego frame)."""
     d = _moves(plan)
     raw = torch.atan2(d[..., 1], d[..., 0])
     moving = d.norm(dim=-1) >= min_step
@@ -153,10 +163,13 @@ class PlanCollision(Metric):
     """Collision rate (%) of the plan with GT agents, ``col_{1,2,3}s`` + ``col_avg`` (average up to t).
 
     ``update(plan (B, 6, 2), gt (B, 6, 3), gt_mask (B, 6), agent_box (B, A, 5), agent_future
-    (B, A, 6, 3), agent_future_mask (B, A, 6), agent_mask (B, A), where (B,) | None)``.
-    ``ego_length`` x ``ego_width`` default to the nuScenes ego box 4.084 m x 1.85 m. ``mode``:
-    ``"box"`` exact oriented boxes (plan heading from :func:`plan_headings`, GT heading from
-    ``gt[..., 2]``), ``"vad"`` VAD's occupancy grid ``grid`` (default :class:`VADGrid`).
+    (B, A, 6, 3), agent_future_mask (B, A, 6), agent_mask (B, A), where (B,) | None,
+    agent_class=(B, A))``; ``agent_class`` is needed by ``"vad"`` (it draws vehicles, pedestrians
+    and cyclists only) and ignored by ``"box"``. ``ego_length`` x ``ego_width`` default to the
+    nuScenes ego box 4.084 m x 1.85 m. ``mode`` (module docstring): ``"box"`` exact oriented boxes
+    (plan heading from :func:`plan_headings` with ``min_step``, GT heading from ``gt[..., 2]``),
+    rate over the GT-collision-free steps; ``"vad"`` VAD's occupancy grid ``grid`` (default
+    :class:`VADGrid`) and VAD's rate over all steps.
     """
 
     full_state_update = False
@@ -166,7 +179,7 @@ class PlanCollision(Metric):
         self,
         ego_length: float = 4.084,
         ego_width: float = 1.85,
-        min_step: float = 1e-2,
+        min_step: float = HEADING_MIN_STEP,
         mode: str = "box",
         grid: VADGrid | None = None,
         **kwargs,
@@ -192,6 +205,8 @@ class PlanCollision(Metric):
         agent_future_mask: Tensor,
         agent_mask: Tensor,
         where: Tensor | None = None,
+        *,
+        agent_class: Tensor | None = None,
     ) -> None:
         keep = full_future(gt_mask, where)
         valid = (agent_future_mask.bool() & agent_mask.bool()[..., None])[keep]
@@ -199,12 +214,18 @@ class PlanCollision(Metric):
         size = (self.ego_length, self.ego_width)
         pl, gl = plan[keep, :, :2], gt[keep, :, :2]
         if self.mode == "vad":
-            plan_hit = grid_collisions(pl, box, fut, valid, *size, self.grid)
-            gt_hit = grid_collisions(gl, box, fut, valid, *size, self.grid)
-        else:
-            plan_hit = ego_agent_collisions(pl, plan_headings(pl, self.min_step), box, fut, valid, *size)
-            gt_hit = ego_agent_collisions(gl, gt[keep, :, 2], box, fut, valid, *size)
-        counted = ~gt_hit
+            if agent_class is None:
+                raise ValueError("PlanCollision(mode='vad').update needs agent_class (batch['agent_class'])")
+            cls = agent_class[keep]
+            plan_hit = grid_collisions(pl, box, fut, valid, cls, *size, self.grid)
+            gt_hit = grid_collisions(gl, box, fut, valid, cls, *size, self.grid)
+            scored = plan_hit & ~gt_hit  # VAD's obj_box_col: 0 where the GT collides
+            for i, h in enumerate(HORIZONS_S):
+                self.sum_rate[i] += scored[:, : h * STEPS_PER_SECOND].double().mean(dim=1).sum()
+                self.count[i] += keep.sum()
+            return
+        plan_hit = ego_agent_collisions(pl, plan_headings(pl, self.min_step), box, fut, valid, *size)
+        counted = ~ego_agent_collisions(gl, gt[keep, :, 2], box, fut, valid, *size)
         for i, h in enumerate(HORIZONS_S):
             k = h * STEPS_PER_SECOND
             n = counted[:, :k].sum(dim=1)

@@ -23,7 +23,13 @@ from torch import Tensor, nn
 from torch.utils.data import DataLoader, SequentialSampler
 
 from ntt.data.dataset import raster_to_float
-from ntt.metrics.planning import HORIZONS_S, STEPS_PER_SECOND, ego_agent_collisions, plan_headings
+from ntt.metrics.planning import (
+    HEADING_MIN_STEP,
+    HORIZONS_S,
+    STEPS_PER_SECOND,
+    ego_agent_collisions,
+    plan_headings,
+)
 
 STEPS = HORIZONS_S[-1] * STEPS_PER_SECOND  # 6 steps = 3 s
 
@@ -33,7 +39,7 @@ def sample_scores(
     batch: Mapping[str, Tensor],
     ego_length: float = 4.084,
     ego_width: float = 1.85,
-    min_step: float = 1e-2,
+    min_step: float = HEADING_MIN_STEP,
 ) -> dict[str, Tensor]:
     """Per-sample scores of ``plan`` (B, 6, 2) against ``batch`` (the collated batch contract).
 
