@@ -65,7 +65,7 @@ def _individual(outputs, batch):
     out["l2_uniad_avg"] = (v["l2_at_1s"] + v["l2_at_2s"] + v["l2_at_3s"]) / 3
     for mode in ("box", "vad"):
         col = PlanCollision(mode=mode)
-        col.update(plan, gt, gm, *agents)
+        col.update(plan, gt, gm, *agents, agent_class=batch["agent_class"])
         out |= {f"col_{mode}_{k[4:]}": x for k, x in col.compute().items()}
     runs = [
         (

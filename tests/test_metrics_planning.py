@@ -78,6 +78,44 @@ def test_plan_headings_direction_of_travel_and_standstill():
     assert torch.all(plan_headings(torch.zeros(1, 6, 2)) == 0)
 
 
+def _stopped_jittering_plan(B, seed):
+    """(B, 6, 2) plans of a stopped ego: 1-3 cm random jitter around the origin."""
+    g = torch.Generator().manual_seed(seed)
+    r = 0.01 + 0.02 * torch.rand(B, T, generator=g)
+    a = torch.rand(B, T, generator=g) * 2 * math.pi
+    return torch.stack([r * a.cos(), r * a.sin()], -1)
+
+
+def test_stopped_jittering_plan_keeps_the_current_heading():
+    plan = _stopped_jittering_plan(64, 0)
+    assert torch.all(plan_headings(plan) == 0)  # below HEADING_MIN_STEP: the current heading, 0
+    # a moving plan (1-3 m per step) still takes its headings from motion, also after a stop
+    moving = torch.cumsum(torch.tensor([[0.02, 0.01], [0, 1.0], [0, 1.5], [0.01, 0], [-2.0, 0], [0, -3.0]]), 0)
+    h = plan_headings(moving[None])[0]
+    assert torch.allclose(h, torch.tensor([0.0, math.pi / 2, math.pi / 2, math.pi / 2, math.pi, -math.pi / 2]))
+
+
+def test_stopped_jittering_plan_does_not_hit_a_car_passing_beside():
+    """A car passing 0.5-1 m beside the stopped ego box (its side at y = 0.925 m) is no collision:
+    with headings from centimetre jitter the 4.084 m box turned by up to 180 degrees hit it."""
+    B = 64
+    plan = _stopped_jittering_plan(B, 1)
+    gt, mask = torch.zeros(B, T, 3), torch.ones(B, T, dtype=torch.bool)
+    g = torch.Generator().manual_seed(2)
+    gap = 0.5 + 0.5 * torch.rand(B, 1, generator=g)  # m between the ego side and the car side
+    fut = torch.zeros(B, 1, T, 3)
+    fut[..., 0] = (-9.0 + 3.0 * torch.arange(T))[None, None]  # driving past at 6 m/s
+    fut[..., 1] = (0.925 + gap + 0.9)[:, :, None]  # car 1.8 m wide
+    box = torch.cat([fut[:, :, 0, :2], torch.tensor([4.5, 1.8, 0.0]).expand(B, 1, 3)], -1)
+    fmask, amask = torch.ones(B, 1, T, dtype=torch.bool), torch.ones(B, 1, dtype=torch.bool)
+    m = PlanCollision()
+    m.update(plan, gt, mask, box, fut, fmask, amask)
+    assert m.compute()["col_3s"] == 0.0
+    old = PlanCollision(min_step=1e-2)  # the former 1 cm threshold: a heading from jitter
+    old.update(plan, gt, mask, box, fut, fmask, amask)
+    assert old.compute()["col_3s"] > 0
+
+
 # ---------------------------------------------------------------- collision
 
 
