@@ -9,7 +9,6 @@ and against the same port run here (real cv2 when 4.7 is importable, else its nu
 from __future__ import annotations
 
 import math
-
 from pathlib import Path
 
 import numpy as np

@@ -90,9 +90,10 @@ def test_stopped_jittering_plan_keeps_the_current_heading():
     plan = _stopped_jittering_plan(64, 0)
     assert torch.all(plan_headings(plan) == 0)  # below HEADING_MIN_STEP: the current heading, 0
     # a moving plan (1-3 m per step) still takes its headings from motion, also after a stop
-    moving = torch.cumsum(torch.tensor([[0.02, 0.01], [0, 1.0], [0, 1.5], [0.01, 0], [-2.0, 0], [0, -3.0]]), 0)
-    h = plan_headings(moving[None])[0]
-    assert torch.allclose(h, torch.tensor([0.0, math.pi / 2, math.pi / 2, math.pi / 2, math.pi, -math.pi / 2]))
+    steps = torch.tensor([[0.02, 0.01], [0, 1.0], [0, 1.5], [0.01, 0], [-2.0, 0], [0, -3.0]])
+    h = plan_headings(torch.cumsum(steps, 0)[None])[0]
+    half = math.pi / 2
+    assert torch.allclose(h, torch.tensor([0.0, half, half, half, math.pi, -half]))
 
 
 def test_stopped_jittering_plan_does_not_hit_a_car_passing_beside():

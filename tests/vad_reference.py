@@ -171,9 +171,8 @@ class PlanningMetric:
         rot = np.diag(lidar2cv_rot)[:, None]
         cv = agent_corner_lidar * rot
         agent_corner_cv2 = (
-            (cv - self.bev_start_position[:2, None] + self.bev_resolution[:2, None] / 2.0).T
-            / self.bev_resolution[:2]
-        )  # (4, 2)
+            cv - self.bev_start_position[:2, None] + self.bev_resolution[:2, None] / 2.0
+        ).T / self.bev_resolution[:2]  # (4, 2)
         return np.round(agent_corner_cv2).astype(np.int32)
 
     def footprint(self):
