@@ -30,8 +30,9 @@ x forward, y left; VAD's LiDAR frame is X right (= -y), Y forward (= x).
   cells beyond the grid are piled onto its border cells (VAD does the same).
 * A step **collides** when any placed footprint cell is occupied at that step.
 
-Only the occupancy of the placed footprint cells is needed, so the grid is never built: each
-placed cell is tested against every drawn agent quad, one tensor op for the whole batch. VAD
+Only the occupancy of the placed footprint cells is needed, so the grid is never built: the
+drawn agent quads whose bounding box meets the footprint's are selected (one ``nonzero``, a
+device sync) and each placed cell is tested against them in one tensor op for the batch. VAD
 computes in float32 from its own data pipeline; here the corners are computed in float64 from
 the ego-frame inputs.
 """
@@ -232,7 +233,15 @@ def grid_collisions(
     rows, cols = footprint_grid_cells(ego_xy, footprint_cells(ego_length, ego_width, grid), grid)
     q = torch.stack([cols, rows], dim=-1)  # (B, T, N, 2) pixels (x = column, y = row)
     drawn = torch.isin(agent_class.long(), torch.tensor(VAD_DRAWN_CLASSES, device=agent_class.device))
-    valid = agent_valid.bool() & drawn[..., None]  # (B, A, T)
+    valid = (agent_valid.bool() & drawn[..., None]).transpose(1, 2)  # (B, T, A)
     corners = agent_corner_pixels(agent_box, agent_future, grid).transpose(1, 2)  # (B, T, A, 4, 2)
-    covers = fill_poly_covers(corners[:, :, None], q[:, :, :, None], n, n)  # (B, T, N, A)
-    return (covers & valid.transpose(1, 2)[:, :, None]).any(-1).any(-1)
+    # fillPoly never leaves the corners' bounding box: only agents whose box meets the
+    # footprint's are tested cell by cell
+    lo, hi = corners.amin(dim=-2), corners.amax(dim=-2)  # (B, T, A, 2)
+    q_lo, q_hi = q.amin(dim=-2)[:, :, None], q.amax(dim=-2)[:, :, None]  # (B, T, 1, 2)
+    near = valid & ((lo <= q_hi) & (hi >= q_lo)).all(dim=-1)
+    b, t, a = near.nonzero(as_tuple=True)
+    covers = fill_poly_covers(corners[b, t, a][:, None], q[b, t], n, n).any(dim=-1)  # (K,)
+    hits = torch.zeros(near.shape[:2], dtype=torch.long, device=q.device)
+    hits.index_put_((b, t), covers.long(), accumulate=True)
+    return hits > 0
