@@ -1,5 +1,5 @@
-"""Shared fixtures: tiny checkpoints of both training stages, trained once per session with the
-tiny data / model / training overrides of test_train.py (one procedural data cache for both)."""
+"""Fixtures shared by the test modules: one data cache per session, and tiny checkpoints of both
+training stages (tests/tiny_config.py), each trained once per session on that cache."""
 
 from __future__ import annotations
 
@@ -9,13 +9,13 @@ import pytest
 
 
 @pytest.fixture(scope="session")
-def tiny_data_root(tmp_path_factory) -> Path:
-    """The data cache of the tiny checkpoints (built on first use)."""
-    return tmp_path_factory.mktemp("tiny_data")
+def data_root(tmp_path_factory) -> Path:
+    """One data cache for every test of the session (built on first use by the DataModule)."""
+    return tmp_path_factory.mktemp("data")
 
 
 def _trained(data_root: Path, log_dir: Path, *overrides: str) -> Path:
-    from test_train import compose_train  # lazy: only sessions that use these fixtures import lightning
+    from tiny_config import compose_train  # lazy: only sessions that use these fixtures import lightning
 
     from ntt.cli.train import train
 
@@ -25,12 +25,12 @@ def _trained(data_root: Path, log_dir: Path, *overrides: str) -> Path:
 
 
 @pytest.fixture(scope="session")
-def e2e_ckpt(tiny_data_root, tmp_path_factory) -> Path:
+def e2e_ckpt(data_root, tmp_path_factory) -> Path:
     """``last.ckpt`` of a tiny end-to-end run (NTT planner trained)."""
-    return _trained(tiny_data_root, tmp_path_factory.mktemp("logs_e2e"), "stage=e2e")
+    return _trained(data_root, tmp_path_factory.mktemp("logs_e2e"), "stage=e2e")
 
 
 @pytest.fixture(scope="session")
-def perception_ckpt(tiny_data_root, tmp_path_factory) -> Path:
+def perception_ckpt(data_root, tmp_path_factory) -> Path:
     """``last.ckpt`` of a tiny perception run (planner built but not run: untrained)."""
-    return _trained(tiny_data_root, tmp_path_factory.mktemp("logs_perception"), "experiment=perception")
+    return _trained(data_root, tmp_path_factory.mktemp("logs_perception"), "experiment=perception")

@@ -110,7 +110,7 @@ def test_the_saved_configs_of_both_stages_pass(e2e, perception_ckpt):
 def _junk(tmp_path: Path, kind: str, e2e_ckpt: Path) -> Path:
     path = tmp_path / f"{kind}.ckpt"
     if kind == "text":
-        path.write_text("not a checkpoint\n")
+        path.write_text("hello world\n")  # torch.load: KeyError
     elif kind == "empty":
         path.write_bytes(b"")
     elif kind == "truncated":
@@ -132,16 +132,20 @@ def _junk(tmp_path: Path, kind: str, e2e_ckpt: Path) -> Path:
 @pytest.mark.parametrize(
     "kind, reason",
     [
-        ("missing", "checkpoint not found"),
-        ("directory", "is a directory"),
-        ("text", "not a torch checkpoint"),
-        ("empty", "not a torch checkpoint"),
-        ("truncated", "not a torch checkpoint, or a truncated one"),
-        ("no_state_dict", "without a state_dict"),
-        ("tensor", "without a state_dict"),
-        ("pickled_object", "holds a Python object (pathlib.PosixPath)"),
-        ("raw_pickle", "not a torch checkpoint"),
-        ("no_config", "no saved config"),
+        ("missing", "checkpoint not found: {path}"),
+        ("directory", "not a checkpoint file: {path} is a directory"),
+        ("text", "not a readable checkpoint (truncated or not a torch file): {path}"),
+        ("empty", "not a readable checkpoint (truncated or not a torch file): {path}"),
+        ("truncated", "not a readable checkpoint (truncated or not a torch file): {path}"),
+        ("raw_pickle", "not a readable checkpoint (truncated or not a torch file): {path}"),
+        ("no_state_dict", "not a Lightning checkpoint (no state_dict): {path}"),
+        ("tensor", "not a Lightning checkpoint (no state_dict): {path}"),
+        (
+            "pickled_object",
+            "not a readable checkpoint (it holds a Python object (pathlib.PosixPath) that "
+            "weights_only=True refuses to load): {path}",
+        ),
+        ("no_config", "{path}: no saved config in the checkpoint"),
     ],
 )
 def test_a_file_that_is_not_a_checkpoint_is_named_in_one_line(tmp_path, e2e_ckpt, kind, reason):
@@ -151,12 +155,12 @@ def test_a_file_that_is_not_a_checkpoint_is_named_in_one_line(tmp_path, e2e_ckpt
     with pytest.raises(CheckpointError) as err:
         load_module(path)
     message = str(err.value)
-    assert message.startswith(f"{path}: ") and reason in message and "\n" not in message
+    assert message.startswith(reason.format(path=path)) and "\n" not in message
 
 
 def test_a_run_directory_points_to_its_last_checkpoint(e2e_ckpt):
     run_dir = e2e_ckpt.parent.parent
-    with pytest.raises(CheckpointError, match=f"did you mean {e2e_ckpt}"):
+    with pytest.raises(CheckpointError, match=f"is a directory \\(did you mean {e2e_ckpt}\\?\\)"):
         read_checkpoint(run_dir)
 
 

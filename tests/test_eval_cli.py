@@ -1,5 +1,6 @@
 """``ntt-eval`` (and ``ntt-viz``) as a user runs them: another data set by its conf/data group,
-and user mistakes ending in one line naming the file, exit status 1, no traceback."""
+and user mistakes ending in one line naming the file, exit status 1, no traceback
+(tests/test_cli_errors.py checks the same through a subprocess)."""
 
 from __future__ import annotations
 
@@ -58,43 +59,51 @@ def test_a_data_group_replaces_the_checkpoints_data(e2e_ckpt, tmp_path):
 
 
 @pytest.mark.skipif(not REAL_DIR.is_dir(), reason=f"no ScenarioNet scenes in {REAL_DIR}")
-def test_the_real_scenarionet_scenes_by_data_group(e2e_ckpt, monkeypatch, tmp_path):
+def test_the_real_scenarionet_scenes_by_data_group(e2e_ckpt, monkeypatch, capsys, tmp_path):
     data_dir, out = tmp_path / "data", tmp_path / "eval"
     args = [f"ckpt_path={e2e_ckpt}", "data=scenarionet", f"data.dir={REAL_DIR}", "data.workers=1"]
     args += [f"paths.data_dir={data_dir}", f"paths.output_dir={out}", "batch_size=4", "num_workers=0"]
-    assert _main(eval_cli, monkeypatch, tmp_path, *args, "limit_batches=2", "progress=false") is None
+    assert _main(eval_cli, "ntt-eval", monkeypatch, capsys, tmp_path, *args, "limit_batches=2") is None
     assert [p.name.split("-")[0] for p in data_dir.iterdir()] == ["scenarionet"]
     assert _samples(out) == 8
 
 
-def test_a_file_that_is_not_a_checkpoint_ends_in_one_line(monkeypatch, tmp_path):
+def test_a_file_that_is_not_a_checkpoint_ends_in_one_line(monkeypatch, capsys, tmp_path):
     bad = tmp_path / "notes.ckpt"
-    bad.write_text("not a checkpoint\n")
-    message = _main(eval_cli, monkeypatch, tmp_path, f"ckpt_path={bad}")
-    assert message.startswith(f"ntt-eval: error: {bad}: not a torch checkpoint") and "\n" not in message
+    bad.write_text("hello world\n")  # torch.load raises a KeyError on this one
+    message = _main(eval_cli, "ntt-eval", monkeypatch, capsys, tmp_path, f"ckpt_path={bad}")
+    assert message.startswith(
+        f"ntt-eval: error: not a readable checkpoint (truncated or not a torch file): {bad}"
+    )
 
 
-def _main(module, monkeypatch, tmp_path: Path, *args: str) -> str | None:
-    """Run the CLI ``module.main`` in-process on the command line ``args`` (Hydra parses it as for
-    the console script); the message of the SystemExit it ends with (None: it returned)."""
-    argv = [module.__name__, *args, f"paths.log_dir={tmp_path / 'logs'}", f"hydra.run.dir={tmp_path / 'run'}"]
+def _main(module, tool: str, monkeypatch, capsys, tmp_path: Path, *args: str) -> str | None:
+    """Run the CLI ``module.main`` in-process as ``tool`` on the command line ``args`` (Hydra parses
+    it as for the console script); the one error line it ends with (None: it returned)."""
+    argv = [tool, *args, f"paths.log_dir={tmp_path / 'logs'}", f"hydra.run.dir={tmp_path / 'run'}"]
     monkeypatch.setattr(sys, "argv", argv)
+    capsys.readouterr()
     try:
         module.main()
     except SystemExit as stop:
-        assert isinstance(stop.code, str), stop.code  # our message (exit status 1), not Hydra's report
-        return stop.code
+        assert stop.code == 1
+        err = capsys.readouterr().err
+        assert "Traceback" not in err
+        lines = [line for line in err.splitlines() if line.startswith(f"{tool}: error: ")]
+        assert len(lines) == 1, err
+        return lines[0]
     return None
 
 
-def test_a_perception_checkpoint_without_a_planner_choice(perception_ckpt, monkeypatch, tmp_path):
-    message = _main(eval_cli, monkeypatch, tmp_path, f"ckpt_path={perception_ckpt}")
+def test_a_perception_checkpoint_without_a_planner_choice(perception_ckpt, monkeypatch, capsys, tmp_path):
+    run = (eval_cli, "ntt-eval", monkeypatch, capsys, tmp_path, f"ckpt_path={perception_ckpt}")
+    message = _main(*run)
     assert message.startswith(f"ntt-eval: error: {perception_ckpt}: stage perception did not train")
     assert "planner=const_vel" in message and "allow_untrained_planner=true" in message
-    message = _main(eval_cli, monkeypatch, tmp_path, f"ckpt_path={perception_ckpt}", "planner=ntt")
-    assert "planner=ntt has learnt weights" in message and "\n" not in message
+    assert "planner=ntt has learnt weights" in _main(*run, "planner=ntt")
 
 
-def test_ntt_viz_names_a_compare_ckpt_that_is_not_a_checkpoint(e2e_ckpt, monkeypatch, tmp_path):
-    message = _main(viz_cli, monkeypatch, tmp_path, f"ckpt_path={e2e_ckpt}", f"compare_ckpt={tmp_path}")
-    assert message == f"ntt-viz: error: {tmp_path}: is a directory, not a checkpoint file"
+def test_ntt_viz_names_a_compare_ckpt_that_is_not_a_checkpoint(e2e_ckpt, monkeypatch, capsys, tmp_path):
+    run = (viz_cli, "ntt-viz", monkeypatch, capsys, tmp_path, f"ckpt_path={e2e_ckpt}")
+    message = _main(*run, f"compare_ckpt={tmp_path}")
+    assert message == f"ntt-viz: error: not a checkpoint file: {tmp_path} is a directory"
