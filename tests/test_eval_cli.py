@@ -107,3 +107,10 @@ def test_ntt_viz_names_a_compare_ckpt_that_is_not_a_checkpoint(e2e_ckpt, monkeyp
     run = (viz_cli, "ntt-viz", monkeypatch, capsys, tmp_path, f"ckpt_path={e2e_ckpt}")
     message = _main(*run, f"compare_ckpt={tmp_path}")
     assert message == f"ntt-viz: error: not a checkpoint file: {tmp_path} is a directory"
+
+
+def test_a_data_group_of_another_path_length_is_refused(e2e_ckpt, monkeypatch, capsys, tmp_path):
+    run = (eval_cli, "ntt-eval", monkeypatch, capsys, tmp_path, f"ckpt_path={e2e_ckpt}", "data=procedural")
+    message = _main(*run, "data.sample.nav.num_points=7", f"paths.data_dir={tmp_path / 'data'}")
+    assert "gives m=7 navigation points" in message and "nav_points=10" in message
+    assert not (tmp_path / "data").exists()  # refused before any data is built
