@@ -8,9 +8,9 @@ import pytest
 
 from ntt.data.procedural import TownStyle, TrafficConfig, generate_scenario
 from ntt.data.procedural.boxes import box_corners, boxes_overlap
-from ntt.data.scenario import PEDESTRIAN, VEHICLE
 from ntt.data.validate import validate_scenario
 from ntt.geometry import arc_length, point_to_polyline
+from ntt.vocabulary import PEDESTRIAN, VEHICLE
 
 SEEDS = range(20)
 CFG = TrafficConfig()

@@ -7,9 +7,10 @@ import pytest
 
 from ntt.data.procedural import TownStyle, TrafficConfig, build_town, generate_scenario
 from ntt.data.procedural.boxes import box_corners, boxes_overlap
-from ntt.data.procedural.junctions import LEFT, RIGHT, STRAIGHT, bezier
+from ntt.data.procedural.junctions import bezier
 from ntt.data.procedural.paths import make_paths, speed_envelope
 from ntt.frames import wrap_angle
+from ntt.vocabulary import LEFT, RIGHT, STRAIGHT
 
 STYLES = [TownStyle.default(), TownStyle.heldout()]
 

@@ -15,7 +15,8 @@ from ntt.data.procedural.expert import plan_ego
 from ntt.data.procedural.near_ego import ego_drive, safe_gap, start_xy
 from ntt.data.procedural.pedestrians import GATE_CLEARANCE, spawn_pedestrians
 from ntt.data.procedural.traffic import EGO_HALF_LENGTH, spawn_vehicles
-from ntt.data.scenario import PEDESTRIAN, VEHICLE, EgoTrack, MapData, Route, Scenario, Tracks
+from ntt.data.scenario import EgoTrack, MapData, Route, Scenario, Tracks
+from ntt.vocabulary import PEDESTRIAN, VEHICLE
 
 CFG = TrafficConfig()
 STYLES = [TownStyle.default(), TownStyle.heldout()]

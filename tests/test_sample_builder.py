@@ -5,9 +5,9 @@ import pytest
 from synthetic import DT, Mover, _seg, build, straight_road_scenario, turn_scenario
 
 from ntt.data.errors import DataError
-from ntt.data.scenario import PEDESTRIAN
 from ntt.sample.builder import build_samples, ego_status
 from ntt.sample.config import SampleConfig
+from ntt.vocabulary import PEDESTRIAN
 
 CONTRACT = {  # key: (shape with -1 for M / A, dtype), docs/architecture.md
     "map_points": ((-1, 20, 2), np.float32),

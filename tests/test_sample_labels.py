@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from ntt.sample.labels import LEFT, RIGHT, STRAIGHT, command_from_future, turning_from_future
+from ntt.sample.labels import command_from_future, turning_from_future
+from ntt.vocabulary import LEFT, RIGHT, STRAIGHT
 
 
 def future(last_y: float, mid_y: float = 0.0) -> np.ndarray:

@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 
 from ntt.data.errors import DataError
-from ntt.data.scenario import CYCLIST, OBSTACLE, PEDESTRIAN, VEHICLE
 from ntt.data.scenarionet import read_scenarionet
 from ntt.data.validate import validate_scenario
 from ntt.geometry import arc_length, interpolate_at, point_to_polyline
+from ntt.vocabulary import CYCLIST, OBSTACLE, PEDESTRIAN, VEHICLE
 
 SHARED = Path(
     os.environ.get("NTT_SHARED_DATA", Path(__file__).resolve().parents[1] / ".." / "shared" / "data")

@@ -13,9 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-# Agent classes (Scenario.agents.cls and Sample.agent_class).
-AGENT_CLASSES = ("vehicle", "pedestrian", "cyclist", "obstacle")
-VEHICLE, PEDESTRIAN, CYCLIST, OBSTACLE = range(4)
+from ntt.vocabulary import EGO_LENGTH, EGO_WIDTH
 
 
 @dataclass
@@ -95,8 +93,8 @@ class EgoTrack:
     xy: np.ndarray
     yaw: np.ndarray
     vel: np.ndarray
-    length: float = 4.084
-    width: float = 1.85
+    length: float = EGO_LENGTH
+    width: float = EGO_WIDTH
 
 
 @dataclass

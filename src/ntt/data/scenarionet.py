@@ -47,20 +47,11 @@ import numpy as np
 
 from ntt.data.errors import DataError
 from ntt.data.lane_graph import LaneGraph, LaneGraphConfig, densify, infer_lane_graph, match_lanes
-from ntt.data.scenario import (
-    CYCLIST,
-    OBSTACLE,
-    PEDESTRIAN,
-    VEHICLE,
-    EgoTrack,
-    MapData,
-    Route,
-    Scenario,
-    Tracks,
-)
+from ntt.data.scenario import EgoTrack, MapData, Route, Scenario, Tracks
 from ntt.data.validate import validate_scenario
 from ntt.frames import SIM_DT, STEPS_PER_KEYFRAME
 from ntt.geometry import arc_length, headings, interpolate_at, point_to_polyline
+from ntt.vocabulary import CYCLIST, OBSTACLE, PEDESTRIAN, VEHICLE
 
 TRACK_CLASSES = {
     "VEHICLE": VEHICLE,

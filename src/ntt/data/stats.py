@@ -16,9 +16,8 @@ from rich.table import Table
 
 from ntt.data.shards import offsets_key, open_shard
 from ntt.data.storage import read_manifest, verify_split
-from ntt.sample.labels import LEFT, RIGHT, STRAIGHT
+from ntt.vocabulary import COMMANDS
 
-COMMANDS = {RIGHT: "right", LEFT: "left", STRAIGHT: "straight"}
 NAV_ERRORS = ("lateral_bias", "shift", "jitter")  # Sample.nav_error components (m)
 
 
@@ -43,7 +42,7 @@ def split_stats(split_dir: str | Path, verify: bool = True) -> dict:
         "scenarios": manifest["num_scenarios"],
         "samples": manifest["num_samples"],
         "turning_fraction": _mean(column("turning")),
-        "commands": {name: int(np.sum(command == c)) for c, name in COMMANDS.items()},
+        "commands": {name: int(np.sum(command == c)) for c, name in enumerate(COMMANDS)},
         "agents_per_sample": _summary(counts("agent"), (50, 95)),
         "map_elements_per_sample": _summary(counts("map"), (50, 95)),
         "ego_speed": _summary(column("ego_status").reshape(-1, 3)[:, 0], (95,)),
@@ -70,7 +69,7 @@ def stats_rows(stats: Sequence[dict]) -> tuple[list[str], list[list[str]]]:
         ("scenarios", lambda s: s["scenarios"]),
         ("samples", lambda s: s["samples"]),
         ("turning fraction (LEAK: GT future)", lambda s: s["turning_fraction"]),
-        *[(f"command {n} (LEAK: GT future)", lambda s, n=n: s["commands"][n]) for n in COMMANDS.values()],
+        *[(f"command {n} (LEAK: GT future)", lambda s, n=n: s["commands"][n]) for n in COMMANDS],
         *[(f"agents / sample {k}", lambda s, k=k: s["agents_per_sample"][k]) for k in ("mean", "p50", "p95")],
         *[(f"map elements / sample {k}", lambda s, k=k: s["map_elements_per_sample"][k])
           for k in ("mean", "p50", "p95")],

@@ -25,8 +25,9 @@ from typing import NoReturn
 import numpy as np
 
 from ntt.data.errors import DataError
-from ntt.data.scenario import AGENT_CLASSES, Route, Scenario, Tracks
+from ntt.data.scenario import Route, Scenario, Tracks
 from ntt.geometry import arc_length
+from ntt.vocabulary import AGENT_CLASSES
 
 Fail = Callable[[str], NoReturn]  # raises a DataError naming the file and scene
 

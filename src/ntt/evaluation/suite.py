@@ -38,6 +38,7 @@ from ntt.metrics.offroad import OffRoad
 from ntt.metrics.planning import HORIZONS_S, PlanCollision, PlanL2
 from ntt.metrics.subsets import SUBSETS, check_subsets, subset_masks
 from ntt.metrics.target import TargetError
+from ntt.vocabulary import EGO_LENGTH, EGO_WIDTH
 
 PERCEPTION_OUTPUTS = (
     "map_points",
@@ -79,8 +80,8 @@ class EvalSuite(nn.Module):
 
     def __init__(
         self,
-        ego_length: float = 4.084,
-        ego_width: float = 1.85,
+        ego_length: float = EGO_LENGTH,
+        ego_width: float = EGO_WIDTH,
         collision_modes: Iterable[str] = ("box", "vad"),
         perception: bool = True,
         subsets: Iterable[str] = SUBSETS,

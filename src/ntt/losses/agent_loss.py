@@ -15,6 +15,7 @@ from torch import Tensor
 from ntt.losses.base import LossTerm
 from ntt.losses.focal import no_object_weights, softmax_focal_loss
 from ntt.losses.matching import AgentMatcher, agent_assignment, class_targets, gather_matched
+from ntt.vocabulary import AGENT_CLASSES
 
 
 def box_features(box: Tensor) -> Tensor:
@@ -36,7 +37,7 @@ class AgentDetectionLoss(LossTerm):
 
     def __init__(
         self,
-        num_classes: int = 4,
+        num_classes: int = len(AGENT_CLASSES),
         cls_weight: float = 2.0,
         box_weight: float = 0.25,
         vel_weight: float = 0.25,

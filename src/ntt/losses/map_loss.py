@@ -27,6 +27,7 @@ from ntt.losses.base import LossTerm
 from ntt.losses.focal import focal_class_cost, no_object_weights, softmax_focal_loss
 from ntt.losses.matching import batched_assignment, class_targets
 from ntt.model.layers import BEVBox
+from ntt.vocabulary import MAP_CLASSES
 
 ORDER_KINDS = ("line", "polygon", "directed")
 
@@ -66,7 +67,7 @@ class MapDetectionLoss(LossTerm):
 
     def __init__(
         self,
-        num_classes: int = 4,
+        num_classes: int = len(MAP_CLASSES),
         class_orders: Sequence[str] = ("line", "line", "polygon", "line"),
         cls_weight: float = 2.0,
         pts_weight: float = 5.0,

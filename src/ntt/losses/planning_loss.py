@@ -21,11 +21,9 @@ from typing import Literal
 import torch
 from torch import Tensor
 
-from ntt.data.scenario import VEHICLE
 from ntt.losses.base import LossTerm
 from ntt.model.planner.base import class_probabilities
-
-DIVIDER, BOUNDARY = 0, 1  # map classes (docs/architecture.md)
+from ntt.vocabulary import BOUNDARY, DIVIDER, VEHICLE
 
 
 def reduce_steps(per_step: Tensor, step_mask: Tensor) -> Tensor:

@@ -25,7 +25,6 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from ntt.data.scenario import AGENT_CLASSES
 from ntt.metrics.average_precision import (
     MatchedAP,
     check_clipping,
@@ -33,6 +32,7 @@ from ntt.metrics.average_precision import (
     scored_classes,
 )
 from ntt.metrics.subsets import select_samples
+from ntt.vocabulary import AGENT_CLASSES
 
 
 def check_agent_shapes(
@@ -81,7 +81,7 @@ class DetectionAP(MatchedAP):
     def __init__(
         self,
         thresholds: tuple[float, ...] = (0.5, 1.0, 2.0, 4.0),
-        classes: tuple[int, ...] = (0, 1, 2, 3),
+        classes: tuple[int, ...] = tuple(range(len(AGENT_CLASSES))),
         min_recall: float = 0.1,
         min_precision: float = 0.1,
         **kwargs,

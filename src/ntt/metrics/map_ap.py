@@ -39,8 +39,8 @@ from torch import Tensor
 
 from ntt.metrics.average_precision import MatchedAP, scored_classes, voc_area_ap
 from ntt.metrics.subsets import select_samples
+from ntt.vocabulary import MAP_CLASSES
 
-MAP_CLASS_NAMES = ("divider", "boundary", "crossing", "centerline")  # by map_class id
 PAIR_CHUNK_ELEMENTS = 1 << 22  # point-distance matrix entries per Chamfer chunk (16 MiB in float32)
 # The box-gap pre-test keeps pairs up to this relative slack beyond max_distance, so float rounding
 # in the mean of chamfer_lower_bound never makes the (weaker) box gap the stricter test.
@@ -119,7 +119,7 @@ def _check_shapes(
     ok = (
         pred_points.dim() == 4
         and pred_points.shape[-1] == 2
-        and pred_logits.shape == (b, q, len(MAP_CLASS_NAMES) + 1)
+        and pred_logits.shape == (b, q, len(MAP_CLASSES) + 1)
         and gt_points.dim() == 4
         and gt_points.shape[0] == b
         and gt_points.shape[-1] == 2
@@ -157,12 +157,12 @@ class MapAP(MatchedAP):
     def __init__(
         self,
         thresholds: tuple[float, ...] = (0.5, 1.0, 1.5),
-        classes: tuple[int, ...] = (0, 1, 2, 3),
+        classes: tuple[int, ...] = tuple(range(len(MAP_CLASSES))),
         score_threshold: float = 0.0,
         num_sample_points: int | None = 100,
         **kwargs,
     ) -> None:
-        super().__init__(thresholds, classes, len(MAP_CLASS_NAMES), **kwargs)
+        super().__init__(thresholds, classes, len(MAP_CLASSES), **kwargs)
         if not 0.0 <= score_threshold <= 1.0:
             raise ValueError(f"score_threshold must lie in [0, 1], got {score_threshold}")
         if num_sample_points is not None and num_sample_points < 2:
@@ -198,4 +198,4 @@ class MapAP(MatchedAP):
         return voc_area_ap(tp, num_gt)
 
     def subset_values(self) -> list[dict[str, float]]:
-        return self.summary("map", MAP_CLASS_NAMES, per_threshold=True)
+        return self.summary("map", MAP_CLASSES, per_threshold=True)

@@ -32,11 +32,11 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from ntt.data.scenario import AGENT_CLASSES
 from ntt.losses.motion_loss import last_valid_step
 from ntt.metrics.average_precision import scored_classes
 from ntt.metrics.detection_ap import check_agent_shapes
 from ntt.metrics.subsets import SubsetMetric, select_samples
+from ntt.vocabulary import AGENT_CLASSES
 
 
 def greedy_nearest_assignment(dist: Tensor, radius: float) -> Tensor:

@@ -24,8 +24,8 @@ from torchmetrics import Metric
 
 from ntt.frames import BEV_X_RANGE, BEV_Y_RANGE, RASTER_RES
 from ntt.metrics.planning import HORIZONS_S, STEPS_PER_SECOND, full_future
+from ntt.vocabulary import BOUNDARY
 
-ROAD_BOUNDARY = 1  # map_class of a road boundary
 DRIVABLE_THRESHOLD = 0.5  # a raster cell is drivable when channel 0 >= this
 
 
@@ -113,7 +113,7 @@ class OffRoad(Metric):
         off = counted & (plan_val < DRIVABLE_THRESHOLD)
 
         pts = map_points[keep]
-        seg_valid = ((map_class[keep] == ROAD_BOUNDARY) & map_mask[keep].bool())[..., None]
+        seg_valid = ((map_class[keep] == BOUNDARY) & map_mask[keep].bool())[..., None]
         seg_valid = seg_valid.expand(-1, -1, pts.shape[2] - 1).flatten(1)
         seg_a, seg_b = pts[:, :, :-1].flatten(1, 2), pts[:, :, 1:].flatten(1, 2)
         plan_cross = path_crosses_segments(pl, seg_a, seg_b, seg_valid)

@@ -28,6 +28,7 @@ from torch import Tensor
 from torchmetrics import Metric
 
 from ntt.metrics.collision_grid import VADGrid, grid_collisions
+from ntt.vocabulary import EGO_LENGTH, EGO_WIDTH
 
 HORIZONS_S = (1, 2, 3)
 STEPS_PER_SECOND = 2  # key frames at 0.5 s
@@ -154,7 +155,7 @@ class PlanCollision(Metric):
 
     ``update(plan (B, 6, 2), gt (B, 6, 3), gt_mask (B, 6), agent_box (B, A, 5), agent_future
     (B, A, 6, 3), agent_future_mask (B, A, 6), agent_mask (B, A), where (B,) | None)``.
-    ``ego_length`` x ``ego_width`` default to the nuScenes ego box 4.084 m x 1.85 m. ``mode``:
+    ``ego_length`` x ``ego_width`` default to the nuScenes ego box (:mod:`ntt.vocabulary`). ``mode``:
     ``"box"`` exact oriented boxes (plan heading from :func:`plan_headings`, GT heading from
     ``gt[..., 2]``), ``"vad"`` VAD's occupancy grid ``grid`` (default :class:`VADGrid`).
     """
@@ -164,8 +165,8 @@ class PlanCollision(Metric):
 
     def __init__(
         self,
-        ego_length: float = 4.084,
-        ego_width: float = 1.85,
+        ego_length: float = EGO_LENGTH,
+        ego_width: float = EGO_WIDTH,
         min_step: float = 1e-2,
         mode: str = "box",
         grid: VADGrid | None = None,

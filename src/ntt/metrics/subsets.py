@@ -16,7 +16,7 @@ import torch
 from torch import Tensor
 from torchmetrics import Metric
 
-from ntt.sample.labels import LEFT, RIGHT, STRAIGHT
+from ntt.vocabulary import LEFT, RIGHT, STRAIGHT
 
 SUBSETS = ("all", "turning", "straight", "cmd_right", "cmd_left", "cmd_straight")
 

@@ -28,6 +28,7 @@ from ntt.model.layers import (
     SelfAttention,
     sine_embedding,
 )
+from ntt.vocabulary import AGENT_CLASSES
 
 BOX_PARAMS = 8  # dx, dy (logit space), length, width (pre-softplus), sin, cos, vx, vy
 
@@ -67,7 +68,7 @@ class AgentDecoder(nn.Module):
         self,
         dim: int = 64,
         num_queries: int = 32,
-        num_classes: int = 4,
+        num_classes: int = len(AGENT_CLASSES),
         num_layers: int = 2,
         num_interaction_layers: int = 1,
         num_heads: int = 4,

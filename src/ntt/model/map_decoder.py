@@ -35,6 +35,7 @@ from ntt.model.layers import (
     inverse_sigmoid,
     sine_embedding,
 )
+from ntt.vocabulary import MAP_CLASSES
 
 
 class MapDecoderLayer(nn.Module):
@@ -78,7 +79,7 @@ class MapDecoder(nn.Module):
         num_queries: int = 32,
         num_points: int = 20,
         points_per_query: int = 4,
-        num_classes: int = 4,
+        num_classes: int = len(MAP_CLASSES),
         num_layers: int = 2,
         num_heads: int = 4,
         ffn_dim: int = 128,

@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-RIGHT, LEFT, STRAIGHT = 0, 1, 2  # Sample.command values
+from ntt.vocabulary import LEFT, RIGHT, STRAIGHT
+
 LATERAL_THRESHOLD = 2.0  # m, the protocol's +-2 m rule (paper section 7)
 
 

@@ -45,6 +45,7 @@ from ntt.sample.polylines import (
     resample_rows,
     to_ego_rows,
 )
+from ntt.vocabulary import BOUNDARY, CENTERLINE, CROSSING, DIVIDER
 
 __all__ = [
     "Box",
@@ -57,7 +58,6 @@ __all__ = [
     "map_elements_frames",
 ]
 
-DIVIDER, BOUNDARY, CROSSING, CENTERLINE = range(4)
 _JOINT = 1e-6  # consecutive lanes of a path whose joint points are this close share the point (m)
 
 

@@ -18,12 +18,16 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Polygon
 
 from ntt.frames import BEV_X_RANGE, BEV_Y_RANGE
+from ntt.vocabulary import BOUNDARY, CENTERLINE, CROSSING, DIVIDER, MAP_CLASSES
 
 MAP_STYLE = {  # map_class -> (name, colour, line style)
-    0: ("divider", "#e69f00", "-"),
-    1: ("boundary", "#d62728", "-"),
-    2: ("crossing", "#2ca02c", "-"),
-    3: ("centerline", "#1f77b4", "--"),
+    c: (MAP_CLASSES[c], colour, style)
+    for c, colour, style in (
+        (DIVIDER, "#e69f00", "-"),
+        (BOUNDARY, "#d62728", "-"),
+        (CROSSING, "#2ca02c", "-"),
+        (CENTERLINE, "#1f77b4", "--"),
+    )
 }
 AGENT_COLOURS = ("#1f4e9c", "#9467bd", "#17becf", "#7f7f7f")  # by AGENT_CLASSES index
 EGO_COLOUR = "#2ca02c"

@@ -30,12 +30,17 @@ from ntt.viz.draw import (
 )
 from ntt.viz.layers import STEP_S, draw_plan_figure
 from ntt.viz.selection import one_sample, sample_scores
+from ntt.vocabulary import EGO_LENGTH, EGO_WIDTH
 
 __all__ = ["draw_plan_figure", "plan_figure", "side_by_side", "worst_grid", "sample_title"]
 
 
 def sample_title(
-    batch: Mapping[str, Tensor], outputs: Mapping[str, Tensor], i: int, ego_length=4.084, ego_width=1.85
+    batch: Mapping[str, Tensor],
+    outputs: Mapping[str, Tensor],
+    i: int,
+    ego_length=EGO_LENGTH,
+    ego_width=EGO_WIDTH,
 ) -> str:
     """Per-sample L2 avg up to 3 s (ST-P3), collision flag and the LEAK command / turning tag."""
     parts = []
@@ -63,7 +68,7 @@ def plan_figure(
     outputs: Mapping[str, Tensor],
     i: int,
     title: str | None = None,
-    ego_size: tuple[float, float] = (4.084, 1.85),
+    ego_size: tuple[float, float] = (EGO_LENGTH, EGO_WIDTH),
     **style,
 ) -> Figure:
     """One sample (``style``: :func:`draw_plan_figure` keywords), titled ``title`` + its scores."""
@@ -86,7 +91,7 @@ def side_by_side(
     i: int,
     names: Sequence[str] = ("A", "B"),
     title: str | None = None,
-    ego_size: tuple[float, float] = (4.084, 1.85),
+    ego_size: tuple[float, float] = (EGO_LENGTH, EGO_WIDTH),
     **style,
 ) -> Figure:
     """The same sample under two planners (same axes limits), each titled with its scores."""
@@ -110,7 +115,7 @@ def worst_grid(
     indices: Sequence[int],
     title: str,
     ncols: int = 3,
-    ego_size: tuple[float, float] = (4.084, 1.85),
+    ego_size: tuple[float, float] = (EGO_LENGTH, EGO_WIDTH),
     **style,
 ) -> Figure:
     """Grid of the samples of ``batch`` / ``outputs`` (gathered: sample ``j`` is dataset sample

@@ -37,6 +37,7 @@ from ntt.viz.draw import (
     to_picture,
 )
 from ntt.viz.selection import agent_hits, one_sample, sample_scores
+from ntt.vocabulary import EGO_LENGTH, EGO_WIDTH
 
 BATCH_KEYS = ("raster", "map_points", "map_class", "map_mask", "agent_box", "agent_mask")
 BATCH_KEYS += ("agent_future", "agent_future_mask", "ego_future", "ego_future_mask", "nav_path", "ego_size")
@@ -72,7 +73,7 @@ def draw_plan_figure(
     top_k: int = 10,
     num_modes: int = 3,
     map_source: str = "both",
-    ego_size: tuple[float, float] = (4.084, 1.85),
+    ego_size: tuple[float, float] = (EGO_LENGTH, EGO_WIDTH),
 ) -> dict:
     """Draw sample ``i`` of ``batch`` / ``outputs`` (the collated batch and model-output contracts;
     any output key may be absent) on ``ax``. ``score``: class-probability threshold of decoded map

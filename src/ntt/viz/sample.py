@@ -16,7 +16,6 @@ from pathlib import Path
 import numpy as np
 from matplotlib.lines import Line2D
 
-from ntt.data.scenario import AGENT_CLASSES
 from ntt.data.stats import COMMANDS
 from ntt.viz.draw import (  # noqa: F401  (MAP_STYLE, AGENT_COLOURS, box_corners re-exported)
     AGENT_COLOURS,
@@ -32,6 +31,7 @@ from ntt.viz.draw import (  # noqa: F401  (MAP_STYLE, AGENT_COLOURS, box_corners
     plot_path,
     setup_bev_axes,
 )
+from ntt.vocabulary import AGENT_CLASSES
 
 OCCUPANCY_TINTS = np.array([[0.70, 0.80, 0.95], [0.50, 0.65, 0.90], [0.30, 0.45, 0.80], [0.10, 0.20, 0.60]])
 

@@ -24,6 +24,7 @@ from torch.utils.data import DataLoader, SequentialSampler
 
 from ntt.data.dataset import raster_to_float
 from ntt.metrics.planning import HORIZONS_S, STEPS_PER_SECOND, ego_agent_collisions, plan_headings
+from ntt.vocabulary import EGO_LENGTH, EGO_WIDTH
 
 STEPS = HORIZONS_S[-1] * STEPS_PER_SECOND  # 6 steps = 3 s
 
@@ -31,8 +32,8 @@ STEPS = HORIZONS_S[-1] * STEPS_PER_SECOND  # 6 steps = 3 s
 def sample_scores(
     plan: Tensor,
     batch: Mapping[str, Tensor],
-    ego_length: float = 4.084,
-    ego_width: float = 1.85,
+    ego_length: float = EGO_LENGTH,
+    ego_width: float = EGO_WIDTH,
     min_step: float = 1e-2,
 ) -> dict[str, Tensor]:
     """Per-sample scores of ``plan`` (B, 6, 2) against ``batch`` (the collated batch contract).
@@ -88,7 +89,7 @@ class SampleScores:
 
 
 def agent_hits(
-    plan: Tensor, batch: Mapping[str, Tensor], ego_length: float = 4.084, ego_width: float = 1.85
+    plan: Tensor, batch: Mapping[str, Tensor], ego_length: float = EGO_LENGTH, ego_width: float = EGO_WIDTH
 ) -> Tensor:
     """(A, 6) bool: the plan's ego box (``plan`` (1, 6, 2) of the one-sample ``batch``) overlaps GT
     agent a at step t (valid agents and steps only; no GT exclusion: that is per step, see
@@ -115,8 +116,8 @@ def to_device(batch: Mapping[str, Tensor], device: torch.device) -> dict[str, Te
 def score_loader(
     module: nn.Module,
     loader: DataLoader,
-    ego_length: float = 4.084,
-    ego_width: float = 1.85,
+    ego_length: float = EGO_LENGTH,
+    ego_width: float = EGO_WIDTH,
     max_batches: int | None = None,
     progress: Callable[[Iterable], Iterable] | None = None,
 ) -> SampleScores:

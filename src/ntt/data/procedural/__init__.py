@@ -26,11 +26,10 @@ from ntt.data.procedural.simulate import SimInput, SimResult, simulate
 from ntt.data.procedural.style import TownStyle, TrafficConfig
 from ntt.data.procedural.town import Town, build_town
 from ntt.data.procedural.traffic import Parked, Vehicles, place_parked, spawn_vehicles
-from ntt.data.scenario import PEDESTRIAN, VEHICLE, EgoTrack, Route, Scenario, Tracks
+from ntt.data.scenario import EgoTrack, Route, Scenario, Tracks
+from ntt.vocabulary import EGO_LENGTH, EGO_WIDTH, PEDESTRIAN, VEHICLE
 
 __all__ = ["TownStyle", "TrafficConfig", "generate_scenario", "build_town", "Town"]
-
-EGO_LENGTH, EGO_WIDTH = 4.084, 1.85
 
 
 def _priority(town: Town, ego: EgoPlan, cfg: TrafficConfig) -> frozenset[int]:

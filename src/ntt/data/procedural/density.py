@@ -18,9 +18,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ntt.data.scenario import VEHICLE, Scenario
+from ntt.data.scenario import Scenario
 from ntt.frames import BEV_X_RANGE, BEV_Y_RANGE, FUTURE_FRAMES, HISTORY_FRAMES, STEPS_PER_KEYFRAME, to_ego
 from ntt.geometry import arc_length
+from ntt.vocabulary import VEHICLE
 
 
 @dataclass(frozen=True)

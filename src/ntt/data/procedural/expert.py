@@ -23,6 +23,7 @@ from scipy.sparse.csgraph import dijkstra
 from ntt.data.procedural.style import TownStyle, TrafficConfig
 from ntt.data.procedural.town import Town
 from ntt.geometry import arc_length, interpolate_at
+from ntt.vocabulary import STRAIGHT
 
 DRIVE_MARGIN = 40.0  # route length beyond the longest possible drive (m)
 CANDIDATES = 10  # destinations examined for turns
@@ -121,7 +122,7 @@ def _build_path(rng: np.random.Generator, town: Town, cfg: TrafficConfig, states
 
 def _turns_during(town: Town, states: list[int], dist: np.ndarray, horizon: float) -> int:
     n = town.map.num_lanes
-    return sum(1 for s in states if town.lane_turn[s % n] != 0 and dist[s] < horizon)
+    return sum(1 for s in states if town.lane_turn[s % n] != STRAIGHT and dist[s] < horizon)
 
 
 def plan_ego(rng: np.random.Generator, town: Town, style: TownStyle, cfg: TrafficConfig) -> EgoPlan:

@@ -22,13 +22,13 @@ import numpy as np
 from ntt.data.procedural.network import RoadNetwork
 from ntt.data.procedural.roads import Roads
 from ntt.frames import wrap_angle
+from ntt.vocabulary import LEFT, RIGHT, STRAIGHT
 
 CONNECTOR_POINTS = 16
 CORNER_POINTS = 8
 HANDLE = 0.39  # Bezier handle length / chord
 CONFLICT_DISTANCE = 2.9  # connectors closer than this (m) cannot be used at the same time
 CLEAR_MARGIN = 1.5  # a vehicle clears a conflict zone this far after its last close point (m)
-STRAIGHT, LEFT, RIGHT = 0, 1, -1
 
 
 @lru_cache(maxsize=8)

@@ -17,6 +17,7 @@ from ntt.data.procedural.network import RoadNetwork, build_network
 from ntt.data.procedural.roads import Roads, build_roads
 from ntt.data.procedural.style import TownStyle
 from ntt.data.scenario import MapData
+from ntt.vocabulary import STRAIGHT
 
 PASSAGES_PER_LANE = 2  # a road lane runs over at most one crossing at each end
 
@@ -26,7 +27,7 @@ class Town:
     """map            the MapData
     network, roads  the geometry it was built from (pedestrians and parking use them)
     lane_length     (L,) arc length of each lane (m)
-    lane_turn       (L,) 0 road lane or straight connector, 1 left turn, -1 right turn
+    lane_turn       (L,) ntt.vocabulary.STRAIGHT (road lane or straight connector), LEFT or RIGHT
     conflict        (L, L) bool, connector lanes that must not be used at the same time
     clear           (L, L) arc length along lane i after which a vehicle on i no longer blocks
                     a conflicting lane j (m)
@@ -103,7 +104,7 @@ def build_town(rng: np.random.Generator, style: TownStyle) -> Town:
         network=net,
         roads=roads,
         lane_length=np.concatenate([roads.lane_length, conn_len]),
-        lane_turn=np.concatenate([np.zeros(n_road, dtype=np.int64), conn.turn]),
+        lane_turn=np.concatenate([np.full(n_road, STRAIGHT, dtype=np.int64), conn.turn]),
         conflict=conflict,
         clear=clear,
         passage_crossing=cid,

@@ -25,11 +25,12 @@ from ntt.data.procedural.paths import chain_lanes
 from ntt.data.procedural.style import TownStyle, TrafficConfig
 from ntt.data.procedural.town import Town
 from ntt.geometry import arc_length
+from ntt.vocabulary import EGO_LENGTH, STRAIGHT
 
 STRAIGHT_WEIGHT = 2.0  # random lane walks: a straight connector is twice as likely as a turn
 MIN_SPAWN_LANE = 20.0  # vehicles start on road lanes at least this long (m) ...
 SPAWN_START, SPAWN_END = 2.0, 8.0  # ... this far from the lane start, and from its crossing (m)
-EGO_HALF_LENGTH = 4.084 / 2
+EGO_HALF_LENGTH = EGO_LENGTH / 2
 LEAD_TRIES = 8  # positions tried for the lead vehicle
 LEAD_SPEED_MIN = 0.8  # a lead vehicle's initial and desired speeds: this share of the ego's or more
 
@@ -72,7 +73,7 @@ def _lane_walk(rng: np.random.Generator, town: Town, lanes: list[int], need: flo
     lanes, total = list(lanes), float(town.lane_length[lanes].sum())
     while total < need:
         succ = town.map.lane_successors[lanes[-1]]
-        w = np.array([STRAIGHT_WEIGHT if town.lane_turn[j] == 0 else 1.0 for j in succ])
+        w = np.array([STRAIGHT_WEIGHT if town.lane_turn[j] == STRAIGHT else 1.0 for j in succ])
         lanes.append(int(succ[rng.choice(len(succ), p=w / w.sum())]) if len(succ) > 1 else succ[0])
         total += float(town.lane_length[lanes[-1]])
     return lanes

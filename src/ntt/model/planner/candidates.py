@@ -25,8 +25,7 @@ import torch
 from torch import Tensor, nn
 
 from ntt.model.planner.base import class_probabilities
-
-CENTERLINE = 3  # map class index (docs/architecture.md)
+from ntt.vocabulary import CENTERLINE
 
 
 @dataclass

@@ -13,7 +13,8 @@ from torch import Tensor, nn
 from ntt.frames import FUTURE_FRAMES
 from ntt.model.layers import MLP, CrossAttention
 from ntt.model.planner.base import PlannerBase, expand_query, offsets_to_plan
-from ntt.model.planner.target_cmd import NUM_COMMANDS, checked_command
+from ntt.model.planner.target_cmd import checked_command
+from ntt.vocabulary import COMMANDS
 
 
 def select_mode(plan_modes: Tensor, command: Tensor) -> Tensor:
@@ -37,7 +38,7 @@ class VADPlanner(PlannerBase):
         self.ego_query = nn.Parameter(0.02 * torch.randn(dim))
         self.agent_attn = CrossAttention(dim, num_heads)
         self.map_attn = CrossAttention(dim, num_heads)
-        self.plan_head = MLP(2 * dim, 2 * dim, NUM_COMMANDS * num_steps * 2, num_layers=3, norm=False)
+        self.plan_head = MLP(2 * dim, 2 * dim, len(COMMANDS) * num_steps * 2, num_layers=3, norm=False)
 
     def forward(self, scene: dict[str, Tensor], batch: dict[str, Tensor]) -> dict[str, Tensor]:
         map_tokens, agent_tokens = scene["map_tokens"], scene["agent_tokens"]
@@ -48,5 +49,5 @@ class VADPlanner(PlannerBase):
         q_agent = self.agent_attn(q, agent_tokens, kv_mask=agent_mask)
         q_map = self.map_attn(q_agent, map_tokens, kv_mask=map_mask)
         offsets = self.plan_head(torch.cat([q_agent, q_map], dim=-1)[:, 0])
-        modes = offsets_to_plan(offsets.unflatten(-1, (NUM_COMMANDS, self.num_steps * 2)), self.num_steps)
+        modes = offsets_to_plan(offsets.unflatten(-1, (len(COMMANDS), self.num_steps * 2)), self.num_steps)
         return {"plan": select_mode(modes, checked_command(batch["command"])), "plan_modes": modes}

@@ -1,0 +1,27 @@
+"""The names and sizes every layer shares, written once: map classes, agent classes, the driving
+commands and the ego box.
+
+The ground floor beside :mod:`ntt.frames` (it imports nothing from ``ntt``): data, sample,
+model, losses, metrics, evaluation and viz import these names from here, never from each other.
+The integer values are part of the stored data (``Sample.map_class``, ``Sample.agent_class``,
+``Sample.command``) and of trained models (class logits, command embeddings): changing one
+changes the meaning of every data set and checkpoint written before.
+"""
+
+from __future__ import annotations
+
+# Map classes (Sample.map_class; the map decoder's class logits, no-object last).
+MAP_CLASSES = ("divider", "boundary", "crossing", "centerline")
+DIVIDER, BOUNDARY, CROSSING, CENTERLINE = range(len(MAP_CLASSES))
+
+# Agent classes (Scenario.agents.cls, Sample.agent_class; the agent decoder's class logits, no-object last).
+AGENT_CLASSES = ("vehicle", "pedestrian", "cyclist", "obstacle")
+VEHICLE, PEDESTRIAN, CYCLIST, OBSTACLE = range(len(AGENT_CLASSES))
+
+# Driving commands (Sample.command, LEAK: from the GT future, see ntt.sample.labels; the
+# command-conditioned planners' embeddings and plan modes are indexed by them).
+COMMANDS = ("right", "left", "straight")
+RIGHT, LEFT, STRAIGHT = range(len(COMMANDS))
+
+# The ego box (m): the nuScenes ego vehicle, length x width.
+EGO_LENGTH, EGO_WIDTH = 4.084, 1.85
