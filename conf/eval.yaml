@@ -5,6 +5,7 @@
 defaults:                       # composition order (later entries override earlier ones)
   - paths: default              # where logs live (conf/paths)
   - hydra: default              # run directory layout (conf/hydra)
+  - suite: full                 # EvalSuite arguments: every metric on every subset (conf/suite)
   - _self_
 
 task_name: eval                 # first level of the run directory
@@ -24,8 +25,3 @@ perturbation:                   # test-time navigation-path error (ntt.evaluatio
   drop_points: 0                # interior path points replaced by interpolation
   wrong_turn: false             # mirror the route's first turn (or add one)
   seed: 0                       # seeds the per-sample choices
-suite:                          # EvalSuite arguments (ntt.evaluation.suite)
-  ego_length: 4.084             # ego box length (m, nuScenes ego)
-  ego_width: 1.85               # ego box width (m)
-  collision_modes: [box, vad]   # box: exact oriented boxes; vad: VAD's occupancy grid
-  perception: true              # also map AP, detection AP and motion metrics

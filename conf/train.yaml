@@ -6,6 +6,7 @@ defaults:                       # composition order (later entries override earl
   - model: default              # NTTModel = encoder + map decoder + agent decoder + planner (conf/model)
   - loss: default               # loss groups map / agent / target / plan and their term weights (conf/loss)
   - stage: e2e                  # training stage: group weights w_m w_a w_t w_p, planner on/off (conf/stage)
+  - suite: val                  # validation / test metrics, keys <split>/<subset>/<metric> (conf/suite)
   - trainer: cpu                # lightning Trainer (conf/trainer)
   - logger: csv                 # loggers, CSV always works (conf/logger)
   - callbacks: default          # checkpointing, progress bar, lr monitor, BEV pictures (conf/callbacks)
@@ -35,7 +36,3 @@ optim:                          # AdamW + linear warm-up + cosine (ntt.lit.optim
   min_lr_ratio: 1.0e-3          # the cosine ends at this fraction of lr
   implementation: auto          # AdamW kernel: fused (one kernel) | foreach | for_loop (reference) | auto: fused,
                                 # or foreach under mixed precision with clipping (Lightning refuses fused there)
-
-metric:                         # planning metrics (ntt.metrics.planning); ego box placed on each waypoint
-  ego_length: 4.084             # ego box length (m, nuScenes ego)
-  ego_width: 1.85               # ego box width (m, nuScenes ego)

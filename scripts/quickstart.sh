@@ -6,7 +6,7 @@
 #   bash scripts/quickstart.sh --fresh    # first delete this quickstart's run dirs (not the data)
 # Outputs (all under logs/, gitignored; the data under data/quickstart-<hash8>):
 #   logs/train/quickstart_perception_seed0   stage 1 (checkpoints/last.ckpt is stage 2's init_from)
-#   logs/train/quickstart_seed0              stage 2 (checkpoints/best-*.ckpt: best val/l2_avg)
+#   logs/train/quickstart_seed0              stage 2 (checkpoints/best-*.ckpt: best val/all/l2_stp3_avg)
 #   logs/eval/quickstart_seed0               test metrics (metrics.md) and comparison.md
 #   logs/quickstart_times.md                 wall time of each step
 # A stage whose run dir already holds last.ckpt is resumed (resume=true): a killed run continues,

@@ -7,7 +7,7 @@ What it does (each step resumes: a rerun skips finished trainings and evaluation
  1. stage 1 (perception) once: ``ntt-train experiment=perception budget=<preset>``;
  2. stage 2 for every learned planner (vad, no_target, target_emb, target_cmd, ntt, ego_mlp) and
     seed, each from that stage-1 checkpoint (``experiment=table*_<planner>``);
- 3. evaluates every stage-2 checkpoint (best by val/l2_avg) and the rule-based planners
+ 3. evaluates every stage-2 checkpoint (best by val/all/l2_stp3_avg) and the rule-based planners
     (const_vel, nav_follow: the stage-1 checkpoint with the planner swapped) on the held-out test
     towns with the full EvalSuite;
  4. the real nuScenes scenes (ScenarioNet reader, ``../shared/data``): zero-shot, and fine-tuned

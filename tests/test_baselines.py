@@ -82,12 +82,12 @@ def test_validation_reports_const_vel_with_the_same_metric(tmp_path):
     out = trainer.validate(
         _module(tmp_path), dataloaders=DataLoader([batch], batch_size=None), verbose=False
     )[0]
-    assert out["val/const_vel/l2_1s"] == pytest.approx(0.75)  # mean(0.5, 1.0)
-    assert out["val/const_vel/l2_2s"] == pytest.approx(1.25)  # mean(0.5 .. 2.0)
-    assert out["val/const_vel/l2_3s"] == pytest.approx(1.75)  # mean(0.5 .. 3.0)
-    assert out["val/const_vel/l2_avg"] == pytest.approx(1.25)
-    assert {"val/const_vel/col_avg", "val/const_vel/turn/l2_avg"} <= set(out)
-    assert out["val/l2_avg"] != pytest.approx(out["val/const_vel/l2_avg"])  # the planner's own row
+    assert out["val/const_vel/all/l2_stp3_1s"] == pytest.approx(0.75)  # mean(0.5, 1.0)
+    assert out["val/const_vel/all/l2_stp3_2s"] == pytest.approx(1.25)  # mean(0.5 .. 2.0)
+    assert out["val/const_vel/all/l2_stp3_3s"] == pytest.approx(1.75)  # mean(0.5 .. 3.0)
+    assert out["val/const_vel/all/l2_stp3_avg"] == pytest.approx(1.25)
+    assert {"val/const_vel/all/col_box_avg", "val/const_vel/turning/l2_stp3_avg"} <= set(out)
+    assert out["val/all/l2_stp3_avg"] != pytest.approx(out["val/const_vel/all/l2_stp3_avg"])  # the planner
 
 
 def test_eval_prints_planner_and_const_vel_rows(tmp_path, capsys):

@@ -163,7 +163,8 @@ def test_parameter_free_planner_with_the_plan_loss_on(tmp_path):
     batch = fake_batch(B=3, seed=4)
     batch["ego_history"][:, 2, 1] = -0.5  # const-vel drifts sideways: a nonzero L2
     out = validate(module, batch)
-    assert out["val/l2_avg"] > 0 and out["val/l2_avg"] == pytest.approx(out["val/const_vel/l2_avg"])
+    l2 = out["val/all/l2_stp3_avg"]
+    assert l2 > 0 and l2 == pytest.approx(out["val/const_vel/all/l2_stp3_avg"])
     assert "val/loss/plan_reg" in out and "val/loss/target" not in out
     module.train()
     loss, logs = module.objective(module(batch), batch)  # training_step's loss, without its logging
@@ -187,7 +188,7 @@ def test_rule_based_planner_swapped_into_a_checkpoint(tmp_path, planner, stage):
     for key, value in trained.model.encoder.state_dict().items():
         assert torch.equal(module.model.encoder.state_dict()[key], value)
     out = validate(module, fake_batch(B=3, seed=4))
-    assert out["val/l2_avg"] == out["val/l2_avg"]  # a number, not NaN
+    assert out["val/all/l2_stp3_avg"] == out["val/all/l2_stp3_avg"]  # a number, not NaN
     assert ("val/loss/plan_reg" in out) == (stage == "e2e")
 
 

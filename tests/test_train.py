@@ -96,7 +96,7 @@ def is_plain(x) -> bool:
 def test_fast_dev_run_both_stages(data_root, tmp_path, stage):
     metrics = train(compose_train(data_root, tmp_path, f"stage={stage}", "debug=fast_dev_run"))
     assert torch.isfinite(torch.tensor(metrics["train/loss"]))
-    assert ("val/l2_avg" in metrics) == (stage == "e2e")  # the planner runs only end to end
+    assert ("val/all/l2_stp3_avg" in metrics) == (stage == "e2e")  # the planner runs only end to end
 
 
 @pytest.fixture(scope="module")
@@ -109,7 +109,7 @@ def perception_run(data_root, tmp_path_factory):
 
 def test_perception_checkpoint_loads_weights_only_with_plain_config(perception_run):
     _, run_dir, metrics = perception_run
-    assert "val/loss" in metrics and "val/l2_avg" not in metrics
+    assert "val/loss" in metrics and "val/all/l2_stp3_avg" not in metrics
     ckpt_dir = run_dir / "checkpoints"
     ckpt = torch.load(ckpt_dir / "last.ckpt", map_location="cpu", weights_only=True)  # default-safe
     config = ckpt["hyper_parameters"]["config"]
@@ -140,11 +140,13 @@ def test_e2e_from_perception_then_eval_reproduces_the_metrics(data_root, percept
     log_dir, _, _ = perception_run
     cfg = compose_train(data_root, log_dir, "experiment=table1_ntt")  # init_from = perception last.ckpt
     metrics = train(cfg)
-    assert {"val/l2_1s", "val/l2_avg", "val/col_3s", "val/turn/l2_avg"} <= set(metrics)
+    expected = {"val/all/l2_stp3_1s", "val/all/l2_stp3_avg", "val/all/col_box_3s", "val/turning/l2_stp3_avg"}
+    assert expected <= set(metrics)
+    assert not any(k.startswith(("val/l2_", "val/col_", "val/turn/")) for k in metrics)  # one key scheme
     assert "train/loss/plan_reg" in metrics and "train/loss_group/plan" in metrics
     run_dir = Path(cfg.paths.output_dir)
     rows = list(csv.DictReader((run_dir / "results.csv").open()))
-    assert len(rows) == 1 and rows[0]["stage"] == "e2e" and float(rows[0]["val/l2_avg"]) >= 0
+    assert len(rows) == 1 and rows[0]["stage"] == "e2e" and float(rows[0]["val/all/l2_stp3_avg"]) >= 0
     # ntt-eval on the same batch as the last validation reproduces its numbers
     with initialize_config_dir(config_dir=CONF, version_base="1.3"):
         ecfg = compose(
@@ -157,12 +159,12 @@ def test_e2e_from_perception_then_eval_reproduces_the_metrics(data_root, percept
                 "progress=false",
             ],
         )
-    out = evaluate(ecfg)  # the EvalSuite (outside Lightning) agrees with the validation loop's metrics
-    assert out["val/all/l2_stp3_avg"] == pytest.approx(metrics["val/l2_avg"], rel=1e-5)
-    assert out["val/all/l2_uniad_3s"] == pytest.approx(metrics["val/l2_at_3s"], rel=1e-5)
-    assert out["val/all/col_box_avg"] == pytest.approx(metrics["val/col_avg"], abs=1e-5)
-    assert out["val/turning/l2_stp3_avg"] == pytest.approx(metrics["val/turn/l2_avg"], rel=1e-5, nan_ok=True)
-    assert out["val/const_vel/all/l2_stp3_avg"] == pytest.approx(metrics["val/const_vel/l2_avg"], rel=1e-5)
+    out = evaluate(ecfg)  # ntt-eval (outside Lightning) writes the validation loop's keys and values
+    shared = [k for k in metrics if k in out]
+    assert {"val/all/l2_uniad_3s", "val/all/col_box_avg", "val/turning/l2_stp3_avg", "val/all/n"} <= {*shared}
+    assert "val/const_vel/all/l2_stp3_avg" in shared and "val/const_vel/turning/offroad_avg" in shared
+    for k in shared:
+        assert out[k] == pytest.approx(metrics[k], rel=1e-5, abs=1e-5, nan_ok=True), k
     assert "L2 avg" in (log_dir / "eval" / "metrics.md").read_text()
     assert json.loads((log_dir / "eval" / "metrics.json").read_text())["model"]["all/n"] > 0
     ecfg.split = "test"
@@ -236,9 +238,9 @@ def test_ddp_on_two_cpu_processes_gives_the_single_process_test_metrics(data_roo
         assert proc.returncode == 0, proc.stderr[-3000:]
         rows[name] = next(csv.DictReader((tmp_path / "train" / f"{name}_seed0" / "results.csv").open()))
     keys = [k for k in rows["single"] if k.startswith("test/") and ("l2_" in k or "col_" in k)]
-    assert "test/l2_avg" in keys and "test/const_vel/l2_avg" in keys
+    assert "test/all/l2_stp3_avg" in keys and "test/const_vel/all/l2_stp3_avg" in keys
     # each process saw its own half: the summed count is the split's, not twice it
-    assert float(rows["single"]["test/samples"]) == float(rows["ddp"]["test/samples"]) == 8
+    assert float(rows["single"]["test/all/n"]) == float(rows["ddp"]["test/all/n"]) == 8
     for k in keys:
         assert float(rows["ddp"][k]) == pytest.approx(float(rows["single"][k]), rel=1e-4, abs=1e-4), k
 
@@ -258,7 +260,7 @@ def test_multirun_cli_two_jobs_own_dirs_and_one_results_table(data_root, tmp_pat
     sweep = tmp_path / "train" / "multirun" / "quickstart"
     rows = list(csv.DictReader((sweep / "results.csv").open()))
     assert [r["planner"] for r in rows] == ["NTTPlanner", "NoTargetPlanner"]
-    assert "val/l2_avg" in (sweep / "results.md").read_text()
+    assert "val/all/l2_stp3_avg" in (sweep / "results.md").read_text()
     jobs = sorted(p.parent.parent for p in sweep.rglob("checkpoints/last.ckpt"))
     assert len(jobs) == 2
     for job in jobs:

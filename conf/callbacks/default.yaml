@@ -4,7 +4,7 @@ model_checkpoint:               # best checkpoint by the stage's validation metr
   dirpath: ${paths.output_dir}/checkpoints  # checkpoints of this run (config.yaml is saved beside)
   filename: "best-epoch{epoch:03d}"  # best checkpoint name
   auto_insert_metric_name: false    # keep the file name as written
-  monitor: ${stage.monitor}     # val/l2_avg (e2e) or val/loss (perception)
+  monitor: ${stage.monitor}     # val/all/l2_stp3_avg (e2e) or val/loss (perception)
   mode: ${stage.monitor_mode}   # min
   save_top_k: 1                 # keep the best one
   save_last: true               # last.ckpt, what resume=true continues from

@@ -7,7 +7,7 @@
 defaults:                       # composition order (later entries override earlier ones)
   - quickstart_perception         # the shared quickstart keys (conf/experiment/quickstart_perception.yaml)
   - override /model/planner: ntt  # conf/model/planner/ntt.yaml
-  - override /stage: e2e          # all loss groups; best checkpoint by val/l2_avg
+  - override /stage: e2e          # all loss groups; best checkpoint by val/all/l2_stp3_avg
 
 name: quickstart                  # run dir: logs/train/quickstart_seed<seed>
 init_from: null                   # from scratch unless given (the script passes the stage-1 last.ckpt)

@@ -1,5 +1,5 @@
 # @package _global_
-# Reproduces: Table 1 row NTT, Table 2 row 'with (NTT)' and, on the turning subset (val/turn/*), Table 3 row 'tgt+path (NTT)'.
+# Reproduces: Table 1 row NTT, Table 2 row 'with (NTT)' and, on the turning subset (val/turning/*), Table 3 row 'tgt+path (NTT)'.
 # Stage 2 (end to end) from the stage-1 checkpoint of experiment=perception (same seed):
 #   ntt-train experiment=perception && ntt-train experiment=table1_ntt
 defaults:                       # composition order (later entries override earlier ones)

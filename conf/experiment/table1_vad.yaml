@@ -1,5 +1,5 @@
 # @package _global_
-# Reproduces: Table 1 row VAD-Base (our VAD-style planner, command-selected; LEAK: the command comes from the GT future) and Table 3 row VAD (turning subset, val/turn/*).
+# Reproduces: Table 1 row VAD-Base (our VAD-style planner, command-selected; LEAK: the command comes from the GT future) and Table 3 row VAD (turning subset, val/turning/*).
 # Stage 2 (end to end) from the stage-1 checkpoint of experiment=perception (same seed):
 #   ntt-train experiment=perception && ntt-train experiment=table1_vad
 defaults:                       # composition order (later entries override earlier ones)

@@ -1,5 +1,5 @@
 # @package _global_
-# Reproduces: Table 3 row 'tgt+cmd' (the command instead of the path; LEAK: the command comes from the GT future; read val/turn/*).
+# Reproduces: Table 3 row 'tgt+cmd' (the command instead of the path; LEAK: the command comes from the GT future; read val/turning/*).
 # Stage 2 (end to end) from the stage-1 checkpoint of experiment=perception (same seed):
 #   ntt-train experiment=perception && ntt-train experiment=table3_target_cmd
 defaults:                       # composition order (later entries override earlier ones)

@@ -1,5 +1,5 @@
 # @package _global_
-# Reproduces: Table 3 row 'tgt+emb' (a learnable embedding instead of the navigation feature; read val/turn/*).
+# Reproduces: Table 3 row 'tgt+emb' (a learnable embedding instead of the navigation feature; read val/turning/*).
 # Stage 2 (end to end) from the stage-1 checkpoint of experiment=perception (same seed):
 #   ntt-train experiment=perception && ntt-train experiment=table3_target_emb
 defaults:                       # composition order (later entries override earlier ones)

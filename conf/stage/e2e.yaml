@@ -7,5 +7,5 @@ weights:                        # loss-group weights; 0 = the group is not compu
   target: 0.2                   # w_t
   plan: 1.0                     # w_p
 run_planner: true               # run the planner in forward
-monitor: val/l2_avg             # validation metric selecting the best checkpoint (ST-P3 / VAD average L2)
+monitor: val/all/l2_stp3_avg    # validation metric selecting the best checkpoint (ST-P3 / VAD average L2, all samples)
 monitor_mode: min               # lower is better

@@ -37,6 +37,7 @@ from ntt.viz.selection import (
     score_loader,
     worst_indices,
 )
+from ntt.vocabulary import EGO_LENGTH, EGO_WIDTH
 
 log = logging.getLogger(__name__)
 SPLITS = ("val", "test")
@@ -99,7 +100,8 @@ def visualize(cfg: DictConfig) -> list[Path]:
     datamodule.prepare_data()
     datamodule.setup("test" if cfg.split == "test" else "validate")
     loader = datamodule.test_dataloader() if cfg.split == "test" else datamodule.val_dataloader()
-    size = (float(run_cfg.metric.ego_length), float(run_cfg.metric.ego_width))
+    suite = OmegaConf.select(run_cfg, "suite") or {}  # older checkpoints have none: the vocabulary's box
+    size = (float(suite.get("ego_length", EGO_LENGTH)), float(suite.get("ego_width", EGO_WIDTH)))
     total = len(loader) if cfg.max_batches is None else min(len(loader), int(cfg.max_batches))
 
     def progress(it):

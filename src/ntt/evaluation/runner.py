@@ -5,7 +5,7 @@ Outside Lightning on purpose: the same loop serves ``ntt-eval``, the navigation-
 (no trainer start-up per evaluation). The model sees the batch's navigation path, perturbed when a
 :class:`~ntt.evaluation.nav_perturb.NavPerturbation` is given; the heading metric is always
 judged against the CLEAN path. Besides the model, each evaluation scores the reference plans
-(``const_vel``: :func:`ntt.planning.constant_velocity_plan`) on the same samples.
+(:data:`ntt.planning.REFERENCE_PLANS`: ``const_vel``) on the same samples.
 
 Several perturbations in one pass (:func:`evaluate_perturbations`): the scene (encoder, map and
 agent decoders) does not read the navigation path, so it is computed once per batch and only the
@@ -15,7 +15,7 @@ planner runs per perturbation (tested equal to separate passes).
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 import torch
@@ -26,12 +26,9 @@ from ntt.data.dataset import raster_to_float
 from ntt.evaluation.nav_perturb import NavPerturbation, perturb_nav_path
 from ntt.evaluation.suite import EvalSuite
 from ntt.model.ntt_model import NTTModel
-from ntt.planning import constant_velocity_plan
+from ntt.planning import CONST_VEL, REFERENCE_PLANS
 
 MODEL = "model"  # result key of the evaluated model
-REFERENCE_PLANS: dict[str, Callable[[Mapping[str, Tensor]], Tensor]] = {
-    "const_vel": lambda batch: constant_velocity_plan(batch["ego_history"]),  # reads the ego's past only
-}
 
 
 @dataclass
@@ -75,7 +72,7 @@ def evaluate_perturbations(
     module: nn.Module,
     loader: Iterable[dict[str, Tensor]],
     suites: Sequence[tuple[NavPerturbation | None, EvalSuite]],
-    references: Iterable[str] = ("const_vel",),
+    references: Iterable[str] = (CONST_VEL,),
     device: str | torch.device = "cpu",
     progress: bool = True,
     description: str = "eval",
@@ -126,7 +123,7 @@ def evaluate(
     loader: Iterable[dict[str, Tensor]],
     suite: EvalSuite,
     perturbation: NavPerturbation | None = None,
-    references: Iterable[str] = ("const_vel",),
+    references: Iterable[str] = (CONST_VEL,),
     device: str | torch.device = "cpu",
     progress: bool = True,
     description: str = "eval",

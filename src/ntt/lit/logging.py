@@ -90,13 +90,12 @@ def _fmt(v: Any) -> str:
 
 
 def is_table_metric(key: str) -> bool:
-    """Metrics of the results table: ``val/`` and ``test/`` L2, collision, the sample counts they
-    average over and the total loss (the loss sub-terms stay in the loggers)."""
+    """Metrics of the results table: ``val/`` and ``test/`` L2, collision, the sample counts ``n``
+    they average over (keys ``<split>[/<reference>]/<subset>/<metric>``, as ``ntt-eval``) and the
+    total loss (the loss sub-terms and the other suite metrics stay in the loggers)."""
     split, _, name = key.partition("/")
     last = name.split("/")[-1]
-    return split in ("val", "test") and (
-        name == "loss" or last == "samples" or last.startswith(("l2_", "col_"))
-    )
+    return split in ("val", "test") and (name == "loss" or last == "n" or last.startswith(("l2_", "col_")))
 
 
 def append_results(table_dir: str | Path, row: Mapping[str, Any], stem: str = "results") -> Path:

@@ -2,12 +2,14 @@
 
 One module, two stages: the stage config sets the loss-group weights and whether the planner runs
 (``run_planner``; False in the perception stage, so the planner's parameters get no gradient).
-Validation / test compute the objective (``val/loss``) and, when the planner runs, the planning
-metrics L2 and collision @ 1 / 2 / 3 s on all samples and on the turning subset
-(``turn/...``; **the turning flag is derived from the GT future: a LEAK used only to select the
-Table 3 subset**, never as a model input). The same metrics, on the same samples, are reported
-for the constant-velocity reference plan under ``<split>/const_vel/...`` (it reads only the ego's
-past: :func:`ntt.planning.constant_velocity_plan`).
+Validation / test compute the objective (``<split>/loss``) and, when the planner runs, an
+:class:`~ntt.evaluation.suite.EvalSuite` (the one metric path of ``ntt-eval``, here in the smaller
+configuration of ``conf/suite/val.yaml``: by default planning metrics on the subsets ``all`` and
+``turning``; **the turning flag is derived from the GT future: a LEAK used only to select the
+Table 3 subset**, never as a model input), logged as ``<split>/<subset>/<metric>``, e.g.
+``val/all/l2_stp3_avg``. The same planning metrics, on the same samples, are logged for each
+reference plan of :data:`ntt.planning.REFERENCE_PLANS` under ``<split>/<name>/<subset>/<metric>``
+(``val/const_vel/all/l2_stp3_avg``; it reads only the ego's past).
 """
 
 from __future__ import annotations
@@ -21,40 +23,13 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from torch import Tensor, nn
 
+from ntt.evaluation.suite import EvalSuite
 from ntt.lit.config import plain
 from ntt.lit.objective import Objective
 from ntt.lit.optim import OptimConfig, build_optimizer
-from ntt.metrics.planning import PlanCollision, PlanL2
-from ntt.planning import constant_velocity_plan
+from ntt.planning import REFERENCE_PLANS
 
-BASELINE = "const_vel"  # metric prefix of the constant-velocity reference plan
-
-
-class PlanMetrics(nn.Module):
-    """PlanL2 + PlanCollision over all samples and over the turning subset (LEAK-selected)."""
-
-    def __init__(self, ego_length: float = 4.084, ego_width: float = 1.85):
-        super().__init__()
-        self.l2, self.l2_turn = PlanL2(), PlanL2()
-        self.col = PlanCollision(ego_length, ego_width)
-        self.col_turn = PlanCollision(ego_length, ego_width)
-
-    def update(self, plan: Tensor, batch: Mapping[str, Tensor]) -> None:
-        gt, mask = batch["ego_future"], batch["ego_future_mask"]
-        agents = (batch["agent_box"], batch["agent_future"], batch["agent_future_mask"], batch["agent_mask"])
-        turning = batch["turning"].bool()  # LEAK (from GT future): subset selection only
-        for l2, col, where in ((self.l2, self.col, None), (self.l2_turn, self.col_turn, turning)):
-            l2.update(plan, gt, mask, where=where)
-            col.update(plan, gt, mask, *agents, where=where)
-
-    def compute_and_reset(self) -> dict[str, Tensor]:
-        """L2 and collision keys, plus ``samples``: the number of samples (all processes) the L2
-        is averaged over (those with a full GT future); the same under ``turn/``."""
-        out = {**self.l2.compute(), **self.col.compute()}
-        out.update({f"turn/{k}": v for k, v in {**self.l2_turn.compute(), **self.col_turn.compute()}.items()})
-        for m in (self.l2, self.l2_turn, self.col, self.col_turn):
-            m.reset()
-        return out
+EVAL_SPLITS = ("val", "test")
 
 
 class EpochMeans:
@@ -90,7 +65,8 @@ class NTTLitModule(pl.LightningModule):
         objective: the weighted loss groups (:class:`~ntt.lit.objective.Objective`).
         optim: AdamW + warm-up + cosine settings.
         run_planner: run the planner (False in the perception stage).
-        metric: ``PlanMetrics`` kwargs (ego box size).
+        suite: :class:`~ntt.evaluation.suite.EvalSuite` kwargs of the validation / test metrics
+            (``conf/suite``; None: the EvalSuite defaults).
         nav_points: m the model is configured for; a batch whose ``nav_path`` is not (B, m + 1, 2)
             stops with a ValueError (None: unchecked).
         config: the resolved run config as plain values; saved as the checkpoint's only
@@ -103,7 +79,7 @@ class NTTLitModule(pl.LightningModule):
         objective: Objective,
         optim: OptimConfig,
         run_planner: bool = True,
-        metric: Mapping[str, float] | None = None,
+        suite: Mapping[str, Any] | None = None,
         nav_points: int | None = None,
         config: dict[str, Any] | None = None,
     ):
@@ -113,8 +89,13 @@ class NTTLitModule(pl.LightningModule):
         self.model, self.objective, self.optim_cfg, self.run_planner = model, objective, optim, run_planner
         self.nav_points = nav_points
         self.save_hyperparameters({"config": config or {}})
-        self.metrics = nn.ModuleDict({s: PlanMetrics(**(metric or {})) for s in ("val", "test")})
-        self.baseline_metrics = nn.ModuleDict({s: PlanMetrics(**(metric or {})) for s in ("val", "test")})
+        self.suites = nn.ModuleDict({s: EvalSuite(**(suite or {})) for s in EVAL_SPLITS})
+        self.reference_suites = nn.ModuleDict(
+            {
+                s: nn.ModuleDict({r: self.suites[s].planning_only() for r in REFERENCE_PLANS})
+                for s in EVAL_SPLITS
+            }
+        )
         self.train_means = EpochMeans()
 
     @classmethod
@@ -125,9 +106,9 @@ class NTTLitModule(pl.LightningModule):
         groups = hydra.utils.instantiate(cfg.loss, _convert_="all")
         objective = Objective(groups, OmegaConf.to_container(cfg.stage.weights, resolve=True))
         optim = OptimConfig(**OmegaConf.to_container(cfg.optim, resolve=True))
-        metric = OmegaConf.to_container(cfg.metric, resolve=True)
+        suite = OmegaConf.to_container(cfg.suite, resolve=True) if cfg.get("suite") is not None else None
         run_planner = bool(cfg.stage.run_planner)
-        return cls(model, objective, optim, run_planner, metric, int(cfg.nav_points), config=plain(cfg))
+        return cls(model, objective, optim, run_planner, suite, int(cfg.nav_points), config=plain(cfg))
 
     def check_batch(self, batch: dict[str, Tensor]) -> None:
         """ValueError when ``nav_path`` is not (B, nav_points + 1, 2)."""
@@ -162,15 +143,16 @@ class NTTLitModule(pl.LightningModule):
         self.log_dict({f"train/{k}": v for k, v in means.items()}, sync_dist=True)
 
     def _eval_step(self, split: str, batch: dict[str, Tensor]) -> dict[str, Tensor]:
-        """Objective, planning metrics, and the outputs for callbacks, all in float32 (under mixed
+        """Objective, the suites' metrics, and the outputs for callbacks, all in float32 (under mixed
         precision some outputs come out in bf16 / fp16; metrics and pictures work in float32)."""
         outputs = {k: v.float() if v.is_floating_point() else v for k, v in self(batch).items()}
         _, logs = self.objective(outputs, batch)
         bs = batch["ego_future"].shape[0]
         self.log_dict({f"{split}/{k}": v for k, v in logs.items()}, batch_size=bs, sync_dist=True)
         if self.run_planner:
-            self.metrics[split].update(outputs["plan"], batch)
-            self.baseline_metrics[split].update(constant_velocity_plan(batch["ego_history"]), batch)
+            self.suites[split].update(outputs, batch)
+            for name, plan in REFERENCE_PLANS.items():
+                self.reference_suites[split][name].update({"plan": plan(batch)}, batch)
         return {k: v.detach() for k, v in outputs.items()}
 
     def validation_step(self, batch: dict[str, Tensor], batch_idx: int) -> dict[str, Tensor]:
@@ -183,10 +165,11 @@ class NTTLitModule(pl.LightningModule):
         if self.run_planner:
             # compute() already reduces the metric states over processes: every rank logs the same
             # value, and sync_dist (a mean of equal values) only keeps Lightning's check quiet
-            values = self.metrics[split].compute_and_reset()
-            self.log_dict({f"{split}/{k}": v for k, v in values.items()}, sync_dist=True)
-            values = self.baseline_metrics[split].compute_and_reset()
-            self.log_dict({f"{split}/{BASELINE}/{k}": v for k, v in values.items()}, sync_dist=True)
+            suites = {"": self.suites[split], **{f"{r}/": s for r, s in self.reference_suites[split].items()}}
+            for prefix, suite in suites.items():
+                values = suite.compute()
+                suite.reset()
+                self.log_dict({f"{split}/{prefix}{k}": v for k, v in values.items()}, sync_dist=True)
 
     def on_validation_epoch_end(self) -> None:
         self._log_metrics("val")

@@ -1,15 +1,21 @@
 """Rule-based reference plans, computed from the ego's **past only** (no model, no map, no future).
 
 The constant-velocity plan is the floor a learned planner has to beat on open-loop L2: it keeps
-the ego's last observed displacement and repeats it along a straight line.
+the ego's last observed displacement and repeats it along a straight line. ``REFERENCE_PLANS`` names
+the reference plans every evaluation scores beside the model (training validation and ``ntt-eval``
+alike), each a function of the collated batch.
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable, Mapping
 
 import torch
 from torch import Tensor
 
 from ntt.frames import FUTURE_FRAMES, HISTORY_FRAMES, KEYFRAME_DT
+
+CONST_VEL = "const_vel"  # the constant-velocity reference: its metric prefix and planner config name
 
 
 def constant_velocity_plan(
@@ -51,3 +57,8 @@ def plan_times(num_steps: int, dt: float, like: Tensor) -> Tensor:
     if num_steps < 1 or dt <= 0:
         raise ValueError(f"need num_steps >= 1 and dt > 0, got num_steps={num_steps}, dt={dt}")
     return dt * torch.arange(1, num_steps + 1, dtype=like.dtype, device=like.device)
+
+
+REFERENCE_PLANS: dict[str, Callable[[Mapping[str, Tensor]], Tensor]] = {
+    CONST_VEL: lambda batch: constant_velocity_plan(batch["ego_history"]),  # reads the ego's past only
+}
