@@ -25,7 +25,7 @@ init_from: null                 # warm start: a (perception) checkpoint loaded n
 resume: false                   # true: continue <run dir>/checkpoints/last.ckpt; or a path to a .ckpt
 train: true                     # run trainer.fit
 test: false                     # after training, evaluate the best checkpoint on the test split
-nav_points: 10                  # m, navigation points after the start the model is built for; must equal the data's
+nav_points: ${data.sample.nav.num_points}  # m, navigation points after the start the model is built for (the data's)
 
 optim:                          # AdamW + linear warm-up + cosine (ntt.lit.optim.OptimConfig)
   lr: 1.0e-4                    # peak learning rate (paper: 1e-4)

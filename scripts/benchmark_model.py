@@ -37,7 +37,7 @@ from ntt.losses.agent_loss import AgentDetectionLoss  # noqa: E402
 from ntt.losses.map_loss import MapDetectionLoss  # noqa: E402
 from ntt.losses.motion_loss import MotionLoss  # noqa: E402
 
-PAPER = ["model/encoder=bev_raster_paper", "model/map_decoder=maptr_paper", "model/agent_decoder=detr_paper"]
+PAPER = ["model=paper"]  # conf/model/paper.yaml: D = 256 and the paper-size encoder / decoders
 
 
 def build_model(paper: bool, planner: str) -> torch.nn.Module:
@@ -46,8 +46,6 @@ def build_model(paper: bool, planner: str) -> torch.nn.Module:
         overrides.append("~model/planner")
     else:
         overrides.append(f"model/planner={planner}")
-        if paper:
-            overrides.append("model.planner.dim=256")
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base=None):
         cfg = compose("train", overrides=overrides)
     return instantiate(cfg.model)

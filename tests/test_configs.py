@@ -7,18 +7,22 @@ import re
 from pathlib import Path
 
 import pytest
+from fake_batch import fake_batch
 from hydra import compose, initialize_config_dir
 from hydra.errors import HydraException
 from omegaconf import OmegaConf
 
+from ntt.evaluation.suite import EvalSuite
 from ntt.lit.config import check_config, conf_dir, plain
+from ntt.vocabulary import EGO_LENGTH, EGO_WIDTH
 
 CONF = conf_dir()
 EXPERIMENTS = sorted(p.stem for p in (CONF / "experiment").glob("*.yaml"))
 KEY = re.compile(r"^\s*(- )?[\w/@.\-]+:(\s|$)")
 # the training tree (conf/data and the model sub-groups belong to the data / model code)
 TRAINING_TREE = ("train.yaml", "eval.yaml", "model/default.yaml", "stage", "loss", "trainer", "logger")
-TRAINING_TREE += ("callbacks", "paths", "experiment", "debug", "hydra", "budget")
+TRAINING_TREE += ("callbacks", "paths", "experiment", "debug", "hydra", "budget", "suite", "model/paper.yaml")
+WIDE_PLANNERS = ("ntt", "no_target", "target_emb", "target_cmd", "vad")  # the planners with a token width
 
 
 def compose_train(*overrides: str, tmp: Path | None = None):
@@ -59,9 +63,10 @@ def test_every_budget_sets_each_stage_its_own_epochs(budget, experiment):
     assert cfg["name"] == experiment  # a budget changes the size of a run, not which paper row it is
 
 
-@pytest.mark.parametrize(
-    "group", ["model/planner", "stage", "trainer", "logger", "debug", "data", "model/encoder"]
-)
+GROUPS = ["model", "model/planner", "stage", "trainer", "logger", "debug", "data", "model/encoder", "suite"]
+
+
+@pytest.mark.parametrize("group", GROUPS)
 def test_every_group_option_composes(group):
     for option in sorted(p.stem for p in (CONF / group).glob("*.yaml")):
         cfg = compose_train(f"{group}={option}")
@@ -74,8 +79,46 @@ def test_stage_weights_and_plan_term_weights_match_the_paper():
     plan = {k: v.weight for k, v in cfg.loss.plan.items()}
     assert plan == {"collision": 1.0, "boundary": 1.0, "direction": 0.5, "regression": 1.0}
     assert cfg.optim.lr == 1e-4 and cfg.optim.weight_decay == 0.01
-    assert cfg.callbacks.model_checkpoint.save_last and cfg.callbacks.model_checkpoint.monitor == "val/l2_avg"
+    assert cfg.callbacks.model_checkpoint.save_last
+    assert cfg.callbacks.model_checkpoint.monitor == "val/all/l2_stp3_avg"
     assert compose_train("stage=perception").callbacks.model_checkpoint.monitor == "val/loss"
+
+
+@pytest.mark.parametrize("planner", WIDE_PLANNERS)
+def test_model_dim_is_the_one_width_of_every_part(planner):
+    """Changing ``model.dim`` changes every part's width (no second value to keep equal)."""
+    cfg = compose_train(f"model/planner={planner}", "model.dim=48")
+    parts = ("encoder", "map_decoder", "agent_decoder", "planner")
+    assert [cfg.model[p].dim for p in parts] == [48] * 4
+    paper = compose_train(f"model/planner={planner}", "model=paper")  # the paper-size preset
+    assert [paper.model[p].dim for p in parts] == [256] * 4
+    assert paper.model.map_decoder.num_queries == 100 and paper.model.agent_decoder.num_queries == 300
+
+
+def test_nav_points_follow_the_data():
+    cfg = compose_train("data.sample.nav.num_points=7")
+    assert cfg.nav_points == 7
+    check_config(cfg)  # model and data agree without a second override
+
+
+def test_one_suite_config_for_validation_and_ntt_eval():
+    """Training validation (suite/val) is the full suite of ntt-eval (suite/full) with fewer
+    subsets and metrics: the same ego box, from one file, equal to the vocabulary's."""
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        full = compose(config_name="eval", overrides=["ckpt_path=x.ckpt"]).suite
+        changed = compose(config_name="eval", overrides=["ckpt_path=x.ckpt", "suite=val"]).suite
+    val = compose_train().suite
+    assert OmegaConf.to_container(val) == OmegaConf.to_container(changed)
+    assert (val.ego_length, val.ego_width) == (full.ego_length, full.ego_width) == (EGO_LENGTH, EGO_WIDTH)
+    assert set(val.subsets) < set(full.subsets) and set(val.collision_modes) <= set(full.collision_modes)
+
+
+def test_e2e_monitor_is_a_key_the_validation_suite_logs():
+    suite = EvalSuite(**OmegaConf.to_container(compose_train().suite))
+    batch = fake_batch(B=2)
+    suite.update({"plan": batch["ego_future"][..., :2]}, batch)
+    logged = {f"val/{k}" for k in suite.compute()}
+    assert compose_train("stage=e2e").stage.monitor in logged and "val/turning/col_box_avg" in logged
 
 
 def test_run_dir_is_deterministic_not_a_timestamp():
@@ -112,7 +155,6 @@ def test_unknown_planner_is_a_clear_hydra_error():
     [
         ("stage.weights.plan=-1.0", "must be >= 0"),
         ("nav_points=8", "navigation path length mismatch"),
-        ("data.sample.nav.num_points=12", "navigation path length mismatch"),
         ("init_from=/does/not/exist.ckpt", "init_from: checkpoint not found"),
         ("stage=perception stage.weights.plan=1.0", "run_planner is false"),
     ],

@@ -10,6 +10,7 @@ from ntt.model.agent_decoder import AgentDecoder
 from ntt.model.encoder import BEVRasterEncoder
 from ntt.model.map_decoder import MapDecoder
 from ntt.model.ntt_model import NTTModel
+from ntt.model.planner import NoTargetPlanner
 
 D = 32
 
@@ -104,5 +105,9 @@ def test_bad_configs_raise():
         MapDecoder(points_per_query=3)
     with pytest.raises(ValueError, match="widths"):
         NTTModel(BEVRasterEncoder(dim=32), MapDecoder(dim=64), AgentDecoder(dim=64))
+    with pytest.raises(ValueError, match="'planner': 64"):  # checked when built, not at the first forward
+        NTTModel(BEVRasterEncoder(dim=32), MapDecoder(dim=32), AgentDecoder(dim=32), NoTargetPlanner(dim=64))
+    with pytest.raises(ValueError, match="model.dim=64"):
+        NTTModel(BEVRasterEncoder(dim=32), MapDecoder(dim=32), AgentDecoder(dim=32), dim=64)
     with pytest.raises(ValueError):
         MapDecoder(dim=64)(BEVRasterEncoder(dim=32)(fake_batch(B=1)))

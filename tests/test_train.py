@@ -35,17 +35,14 @@ TINY_DATA = [
     "data.batch_size=2",
 ]
 TINY_MODEL = [
-    "model.encoder.dim=32",
+    "model.dim=32",
     "model.encoder.widths=[16,32,32]",
-    "model.map_decoder.dim=32",
     "model.map_decoder.num_queries=8",
     "model.map_decoder.num_layers=1",
     "model.map_decoder.ffn_dim=64",
-    "model.agent_decoder.dim=32",
     "model.agent_decoder.num_queries=8",
     "model.agent_decoder.num_layers=1",
     "model.agent_decoder.ffn_dim=64",
-    "model.planner.dim=32",
 ]
 TINY_TRAIN = [
     "trainer.max_epochs=1",

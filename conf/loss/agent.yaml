@@ -2,7 +2,6 @@
 # over the mode scores). Both use the same Hungarian matching (AgentMatcher defaults).
 detection:                      # term name
   _target_: ntt.losses.agent_loss.AgentDetectionLoss  # the class
-  num_classes: 4                # vehicle, pedestrian, cyclist, obstacle (+ no-object in the logits)
   cls_weight: 2.0               # focal classification sub-term weight
   box_weight: 0.25              # L1 box sub-term weight
   vel_weight: 0.25              # L1 velocity sub-term weight

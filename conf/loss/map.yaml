@@ -1,7 +1,6 @@
 # L_map: Hungarian-matched map instances, focal loss on classes + L1 on points (MapTR / VAD).
 map_detection:                  # term name
   _target_: ntt.losses.map_loss.MapDetectionLoss  # the class
-  num_classes: 4                # divider, boundary, crossing, centerline (+ no-object in the logits)
   class_orders: [line, line, polygon, line]  # point-order equivalence per class (polygon: any start)
   cls_weight: 2.0               # focal classification sub-term weight (and matching cost)
   pts_weight: 5.0               # L1 point sub-term weight (and matching cost)

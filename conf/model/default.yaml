@@ -8,3 +8,4 @@ defaults:                       # composition order (later entries override earl
   - _self_
 
 _target_: ntt.model.ntt_model.NTTModel  # the class instantiated with the four parts above
+dim: 64                         # token width D of the encoder, both decoders and the planner (each part reads ${model.dim})

@@ -2,9 +2,8 @@
 # -> agent_logits, agent_box, agent_vel, E_A, motion_modes, motion_scores.
 # Paper-size variant: model/agent_decoder=detr_paper.
 _target_: ntt.model.agent_decoder.AgentDecoder  # the class
-dim: 64                         # token width D; must equal the encoder's
+dim: ${model.dim}               # token width D (conf/model/default.yaml: one value for every part)
 num_queries: 32                 # Q_a agent queries (paper: 300)
-num_classes: 4                  # vehicle, pedestrian, cyclist, obstacle (+ no-object logit)
 num_layers: 2                   # detection decoder layers (paper: 6)
 num_interaction_layers: 1       # agent-agent + agent-map layers producing E_A
 num_heads: 4                    # attention heads

@@ -1,8 +1,7 @@
-# Agent decoder at paper size (VAD / NTT: 300 queries, 6 layers, D = 256).
+# Agent decoder at paper size (VAD / NTT: 300 queries, 6 layers; D = 256 with `model=paper`).
 _target_: ntt.model.agent_decoder.AgentDecoder  # the class
-dim: 256                        # token width D; must equal the encoder's
+dim: ${model.dim}               # token width D (conf/model/default.yaml: one value for every part)
 num_queries: 300                # Q_a agent queries
-num_classes: 4                  # vehicle, pedestrian, cyclist, obstacle (+ no-object logit)
 num_layers: 6                   # detection decoder layers
 num_interaction_layers: 1       # agent-agent + agent-map layers producing E_A (VAD: 1)
 num_heads: 8                    # attention heads

@@ -2,7 +2,7 @@
 # 120 x 60 cells -> 15 x 8 = 120 BEV tokens. Paper-size variant: model/encoder=bev_raster_paper.
 _target_: ntt.model.encoder.BEVRasterEncoder  # the class
 in_channels: 8                  # raster channels: drivable, dividers, boundaries, crossings, 4 occupancy frames
-dim: 64                         # token width D; must equal the decoders' and the planner's dim
+dim: ${model.dim}               # token width D (conf/model/default.yaml: one value for every part)
 widths: [32, 64, 64]            # channels of each ResNet stage
 strides: [2, 2, 1]              # stride of each stage's first block (total stride = stem_stride * product = 8)
 blocks_per_stage: 1             # BasicBlocks per stage

@@ -1,8 +1,8 @@
-# Raster scene encoder at paper width (D = 256; use with map_decoder=maptr_paper,
-# agent_decoder=detr_paper and planner dim=256). Still 15 x 8 tokens: more capacity, not more tokens.
+# Raster scene encoder at paper size (ResNet-18 widths; the width D is model.dim: `model=paper` sets
+# D = 256 with the paper-size decoders). Still 15 x 8 tokens: more capacity, not more tokens.
 _target_: ntt.model.encoder.BEVRasterEncoder  # the class
 in_channels: 8                  # raster channels: drivable, dividers, boundaries, crossings, 4 occupancy frames
-dim: 256                        # token width D; must equal the decoders' and the planner's dim
+dim: ${model.dim}               # token width D (conf/model/default.yaml: one value for every part)
 widths: [64, 128, 256]          # channels of each ResNet stage
 strides: [1, 2, 2]              # stride of each stage's first block (total stride = stem_stride * product = 8)
 blocks_per_stage: 2             # BasicBlocks per stage (ResNet-18 depth)

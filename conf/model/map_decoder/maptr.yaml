@@ -2,11 +2,10 @@
 # self-attention, cross-attention to the BEV tokens -> map_logits, map_points, E_M.
 # Paper-size variant: model/map_decoder=maptr_paper.
 _target_: ntt.model.map_decoder.MapDecoder  # the class
-dim: 64                         # token width D; must equal the encoder's
+dim: ${model.dim}               # token width D (conf/model/default.yaml: one value for every part)
 num_queries: 32                 # Q_m map instance queries (paper: 100)
 num_points: 20                  # points per decoded element (the Sample's 20)
 points_per_query: 4             # consecutive points regressed by one point query (1 = MapTR; 4 = 4x fewer tokens on CPU)
-num_classes: 4                  # divider, boundary, crossing, centerline (+ no-object logit)
 num_layers: 2                   # decoder layers (paper: 6)
 num_heads: 4                    # attention heads
 ffn_dim: 128                    # FFN hidden width

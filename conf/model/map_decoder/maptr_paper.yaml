@@ -1,10 +1,9 @@
-# MapTR-style map decoder at paper size (VAD / NTT: 100 instances x 20 points, 6 layers, D = 256).
+# MapTR-style map decoder at paper size (VAD / NTT: 100 instances x 20 points, 6 layers; D = 256 with `model=paper`).
 _target_: ntt.model.map_decoder.MapDecoder  # the class
-dim: 256                        # token width D; must equal the encoder's
+dim: ${model.dim}               # token width D (conf/model/default.yaml: one value for every part)
 num_queries: 100                # Q_m map instance queries
 num_points: 20                  # points per decoded element (the Sample's 20)
 points_per_query: 1             # one query per point (MapTR)
-num_classes: 4                  # divider, boundary, crossing, centerline (+ no-object logit)
 num_layers: 6                   # decoder layers
 num_heads: 8                    # attention heads
 ffn_dim: 512                    # FFN hidden width

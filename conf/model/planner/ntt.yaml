@@ -3,7 +3,7 @@ defaults:                       # Hydra defaults list
   - candidates: cpu             # target candidates: cpu (default, ~260) | dense (paper-like, ~1000) (conf/model/planner/candidates)
   - _self_                      # this file after the preset
 _target_: ntt.model.planner.NTTPlanner  # the class
-dim: 64                         # token width D; must equal the encoder / decoders width
+dim: ${model.dim}               # token width D (conf/model/default.yaml: one value for every part)
 num_heads: 4                    # attention heads of every cross-attention
 p_ego: path_start               # p_ego of P = maxpool(F^2) + g_e(p_ego): path_start (ego relative to the path start) | origin (paper literal, zeros)
 num_blocks: 1                   # stacked target-head blocks ("stacked across stages")

@@ -3,7 +3,7 @@ defaults:                       # Hydra defaults list
   - candidates: cpu             # target candidates: cpu (default, ~260) | dense (paper-like, ~1000) (conf/model/planner/candidates)
   - _self_                      # this file after the preset
 _target_: ntt.model.planner.TargetEmbPlanner  # the class
-dim: 64                         # token width D; must equal the encoder / decoders width
+dim: ${model.dim}               # token width D (conf/model/default.yaml: one value for every part)
 num_heads: 4                    # attention heads of every cross-attention
 num_blocks: 1                   # stacked target-head blocks ("stacked across stages")
 teacher_forcing: true           # train completion on the GT-nearest candidate (DenseTNT); eval uses the predicted target

@@ -19,7 +19,12 @@ from ntt.model.map_decoder import MapDecoder
 
 
 class NTTModel(nn.Module):
-    """Scene encoder + map decoder + agent decoder (+ planner, None for perception-only stage 1)."""
+    """Scene encoder + map decoder + agent decoder (+ planner, None for perception-only stage 1).
+
+    ``dim``: the token width D every part must have (``model.dim`` of ``conf/model``, which each
+    part's config reads; None: the encoder's). A planner without a ``dim`` (the rule-based ones)
+    has no tokens to match.
+    """
 
     def __init__(
         self,
@@ -27,14 +32,15 @@ class NTTModel(nn.Module):
         map_decoder: MapDecoder,
         agent_decoder: AgentDecoder,
         planner: nn.Module | None = None,
+        dim: int | None = None,
     ):
         super().__init__()
-        dims = {encoder.dim, map_decoder.dim, agent_decoder.dim}
-        if len(dims) != 1:
-            raise ValueError(
-                f"token widths differ: encoder {encoder.dim}, map decoder {map_decoder.dim}, "
-                f"agent decoder {agent_decoder.dim}"
-            )
+        dim = encoder.dim if dim is None else dim
+        widths = {"encoder": encoder.dim, "map decoder": map_decoder.dim, "agent decoder": agent_decoder.dim}
+        if getattr(planner, "dim", None) is not None:
+            widths["planner"] = planner.dim
+        if any(w != dim for w in widths.values()):
+            raise ValueError(f"token widths differ from model.dim={dim}: {widths}")
         self.encoder, self.map_decoder, self.agent_decoder, self.planner = (
             encoder,
             map_decoder,
