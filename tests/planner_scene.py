@@ -3,9 +3,17 @@ decode to chosen classes. Import as ``from planner_scene import ...`` (tests/ is
 
 from __future__ import annotations
 
-import torch
+from pathlib import Path
 
-NUM_CLASSES = 4  # map and agent classes; logits carry one more (no-object)
+import torch
+from omegaconf import OmegaConf
+
+from ntt.model.planner.candidates import CandidateConfig
+from ntt.vocabulary import AGENT_CLASSES, MAP_CLASSES
+
+assert len(AGENT_CLASSES) == len(MAP_CLASSES)  # class_logits serves both
+
+NUM_CLASSES = len(MAP_CLASSES)  # = len(AGENT_CLASSES); logits carry one more (no-object)
 
 
 def class_logits(classes: list[int] | torch.Tensor, confident: bool = True) -> torch.Tensor:
@@ -48,3 +56,22 @@ def fake_scene(B: int = 2, Q_m: int = 6, Q_a: int = 5, D: int = 32, seed: int = 
         "motion_modes": motion,
         "motion_scores": torch.randn(B, Q_a, 6, generator=g),
     }
+
+
+PRESETS = Path(__file__).resolve().parents[1] / "conf" / "model" / "planner" / "candidates"
+DENSE = CandidateConfig.from_any(OmegaConf.load(PRESETS / "dense.yaml"))
+
+
+def random_map(B: int, Q: int, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """Random curvy polylines (float64, 20 points, ~2-3 m segments) with random class logits."""
+    g = torch.Generator().manual_seed(seed)
+    logits = torch.randn(B, Q, 5, generator=g, dtype=torch.float64) * 4
+    steps = torch.randn(B, Q, 19, 2, generator=g, dtype=torch.float64) + torch.tensor(
+        [2.0, 0.0], dtype=torch.float64
+    )
+    start = torch.randn(B, Q, 1, 2, generator=g, dtype=torch.float64) * 15 + torch.tensor(
+        [10.0, 0.0], dtype=torch.float64
+    )
+    points = torch.cat([start, start + steps.cumsum(2)], dim=2)
+    points[0, 0, 5] = points[0, 0, 4]  # a zero-length segment: its offsets coincide with the line
+    return logits, points

@@ -11,7 +11,7 @@ import torch
 from fake_batch import fake_batch
 from hydra import compose, initialize_config_dir
 from lightning.pytorch import Trainer
-from test_train import TINY_DATA, TINY_MODEL
+from tiny_run import TINY_DATA, TINY_MODEL
 from torch.utils.data import DataLoader
 
 from ntt.cli.eval import evaluate

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-from test_storage import fake_plan, fake_sample
+from fake_storage import fake_plan, fake_sample
 
 from ntt.data.datamodule import NTTDataModule
 from ntt.data.dataset import ShardDataset, collate_samples, raster_to_float

@@ -8,7 +8,7 @@ import math
 import hydra
 import pytest
 import torch
-from test_train import compose_train
+from tiny_run import compose_train
 
 from ntt.evaluation.nav_perturb import NavPerturbation
 from ntt.evaluation.runner import MODEL, evaluate, evaluate_perturbations
@@ -17,8 +17,8 @@ from ntt.lit.module import NTTLitModule
 
 
 @pytest.fixture(scope="module")
-def setup(tmp_path_factory):
-    data_root, log_dir = tmp_path_factory.mktemp("data"), tmp_path_factory.mktemp("logs")
+def setup(data_root, tmp_path_factory):
+    log_dir = tmp_path_factory.mktemp("logs")
     cfg = compose_train(data_root, log_dir, "stage=e2e", "data.num_test=2")
     torch.manual_seed(0)
     module = NTTLitModule.from_config(cfg).eval()

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-from test_metrics_map_ap import exactly, logits_for
+from ap_helpers import exactly, logits_for
 
 from ntt.metrics.average_precision import nuscenes_ap
 from ntt.metrics.detection_ap import DetectionAP

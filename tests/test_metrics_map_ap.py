@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 import torch
+from ap_helpers import P, exactly, line, logits_for
 
 from ntt.geometry import resample_count
 from ntt.metrics.average_precision import greedy_match, voc_area_ap
@@ -19,23 +20,6 @@ from ntt.metrics.map_ap import (
     pairwise_chamfer,
     resample_polylines,
 )
-
-P = 20  # points per polyline
-
-
-def line(x0: float, y0: float, x1: float, y1: float, n: int = P) -> torch.Tensor:
-    """A straight polyline (n, 2) from (x0, y0) to (x1, y1)."""
-    t = torch.linspace(0.0, 1.0, n)[:, None]
-    return torch.tensor([x0, y0]) * (1 - t) + torch.tensor([x1, y1]) * t
-
-
-def logits_for(cls: list[int], prob: list[float]) -> torch.Tensor:
-    """Logits (Q, 5) whose softmax gives class ``cls[i]`` probability ``prob[i]`` (> 0.2, so it is
-    the argmax) and (1 - prob) / 4 to the other 3 classes and no-object."""
-    p = torch.tensor(prob, dtype=torch.float64)[:, None]
-    probs = ((1 - p) / 4).expand(len(cls), 5).clone()
-    probs[torch.arange(len(cls)), torch.tensor(cls)] = p[:, 0]
-    return probs.log().float()
 
 
 def run_map(preds, cls, prob, gts, gt_cls, **kw) -> dict[str, float]:
@@ -357,11 +341,6 @@ def test_matches_slow_reference_on_random_inputs(n_sample):
     tp = torch.cat(m.tp)
     assert 0 < tp.float().mean() < 1  # the case has both TPs and FPs
     assert out["map_map"] == pytest.approx(np.nanmean(list(ref.values())))
-
-
-def exactly(expected: dict[str, float]):
-    """Equality of metric dicts with NaN == NaN."""
-    return pytest.approx(expected, rel=0, abs=0, nan_ok=True)
 
 
 def test_where_batches_and_padding():

@@ -7,7 +7,7 @@ import math
 
 import pytest
 import torch
-from test_metrics_map_ap import exactly, logits_for
+from ap_helpers import exactly, logits_for
 
 from ntt.metrics.motion import MotionMetrics, greedy_nearest_assignment
 

@@ -13,7 +13,7 @@ from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 from lightning.pytorch import Trainer
 from planner_scene import fake_scene
-from test_train import TINY_DATA, TINY_MODEL
+from tiny_run import TINY_DATA, TINY_MODEL
 from torch.utils.data import DataLoader
 
 from ntt.evaluation.loading import load_module
@@ -25,7 +25,6 @@ from ntt.planning import constant_velocity_plan
 
 CONF = conf_dir()
 BASELINES = {"const_vel": ConstVelPlanner, "nav_follow": NavFollowPlanner, "ego_mlp": EgoMLPPlanner}
-TINY_SCENE = [o for o in TINY_MODEL if not o.startswith("model.planner.")]  # these planners have no dim
 
 
 def history(step: tuple[float, float]) -> torch.Tensor:
@@ -157,7 +156,7 @@ def test_parameter_free_planner_with_the_plan_loss_on(tmp_path):
     """Stage e2e (plan loss on) with const_vel, as ntt-train builds it: validation runs, its
     metrics are the const-vel reference's, and a training step still back-propagates (into
     perception only)."""
-    cfg = compose_train(tmp_path, *TINY_SCENE, "model/planner=const_vel", "stage=e2e")
+    cfg = compose_train(tmp_path, *TINY_MODEL, "model/planner=const_vel", "stage=e2e")
     adapt_to_planner(cfg)  # no target module: L_target off
     module = NTTLitModule.from_config(cfg)
     batch = fake_batch(B=3, seed=4)

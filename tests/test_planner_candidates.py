@@ -5,13 +5,12 @@ vectorised sampler on both presets."""
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import pytest
 import torch
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
-from planner_scene import class_logits
+from planner_scene import DENSE, PRESETS, class_logits, random_map
 
 from ntt.model.planner.candidates import (
     CandidateConfig,
@@ -20,9 +19,6 @@ from ntt.model.planner.candidates import (
     forward_grid,
     nearest_candidate,
 )
-
-PRESETS = Path(__file__).resolve().parents[1] / "conf" / "model" / "planner" / "candidates"
-DENSE = CandidateConfig.from_any(OmegaConf.load(PRESETS / "dense.yaml"))
 
 
 def _line(x0: float, x1: float, y: float) -> torch.Tensor:
@@ -150,27 +146,12 @@ def _reference(cfg: CandidateConfig, map_logits: torch.Tensor, map_points: torch
     return out
 
 
-def _random_map(B: int, Q: int, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """Random curvy polylines (float64, 20 points, ~2-3 m segments) with random class logits."""
-    g = torch.Generator().manual_seed(seed)
-    logits = torch.randn(B, Q, 5, generator=g, dtype=torch.float64) * 4
-    steps = torch.randn(B, Q, 19, 2, generator=g, dtype=torch.float64) + torch.tensor(
-        [2.0, 0.0], dtype=torch.float64
-    )
-    start = torch.randn(B, Q, 1, 2, generator=g, dtype=torch.float64) * 15 + torch.tensor(
-        [10.0, 0.0], dtype=torch.float64
-    )
-    points = torch.cat([start, start + steps.cumsum(2)], dim=2)
-    points[0, 0, 5] = points[0, 0, 4]  # a zero-length segment: its offsets coincide with the line
-    return logits, points
-
-
 @pytest.mark.parametrize("preset", ["cpu", "dense"])
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_vectorised_sampler_matches_the_slow_reference(preset, seed):
     cfg = CandidateConfig.from_any(OmegaConf.load(PRESETS / f"{preset}.yaml"))
     cfg.score_threshold = 0.3
-    logits, points = _random_map(B=3, Q=7, seed=seed)
+    logits, points = random_map(B=3, Q=7, seed=seed)
     cand, mask = TargetCandidateSampler(cfg)(logits, points)
     for b, expected in enumerate(_reference(cfg, logits, points)):
         got = {(round(x, 3), round(y, 3)) for x, y in cand[b][mask[b]].tolist()}
@@ -180,7 +161,7 @@ def test_vectorised_sampler_matches_the_slow_reference(preset, seed):
 
 
 def test_each_sample_is_independent_of_the_batch():
-    logits, points = _random_map(B=4, Q=6, seed=3)
+    logits, points = random_map(B=4, Q=6, seed=3)
     sampler = TargetCandidateSampler()
     cand, mask = sampler(logits, points)
     for b in range(4):
@@ -192,7 +173,7 @@ def test_each_sample_is_independent_of_the_batch():
 
 
 def test_cpu_default_is_coarser_than_dense():
-    logits, points = _random_map(B=2, Q=8, seed=4)
+    logits, points = random_map(B=2, Q=8, seed=4)
     n_cpu = int(TargetCandidateSampler()(logits, points)[1].sum())
     n_dense = int(TargetCandidateSampler(DENSE)(logits, points)[1].sum())
     assert 0 < n_cpu < n_dense / 2

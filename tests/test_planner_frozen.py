@@ -7,8 +7,7 @@ from __future__ import annotations
 import pytest
 import torch
 from fake_batch import fake_batch
-from planner_scene import class_logits, fake_scene
-from test_planner_candidates import DENSE, _random_map
+from planner_scene import DENSE, class_logits, fake_scene, random_map
 
 from ntt.model.planner import NTTPlanner, TargetCandidateSampler, TargetCmdPlanner, TargetEmbPlanner
 from ntt.model.planner.frozen import _scripted_sampler
@@ -24,7 +23,7 @@ def _scenes(B: int):
     scene["scene_mask"][0, 0] = False
     full = dict(scene, scene_mask=torch.ones_like(scene["scene_mask"]))
     no_lines = dict(scene, map_logits=class_logits([-1] * scene["map_logits"].shape[1]).expand(B, -1, -1))
-    logits, points = _random_map(B=B, Q=scene["map_logits"].shape[1], seed=B)
+    logits, points = random_map(B=B, Q=scene["map_logits"].shape[1], seed=B)
     curvy = dict(scene, map_logits=logits.float(), map_points=points.float())
     return [(s, batch) for s in (scene, full, no_lines, curvy)]
 
@@ -68,7 +67,7 @@ def test_frozen_planner_with_a_single_candidate_slot():
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_scripted_sampler_matches_eager(seed):
-    logits, points = _random_map(B=3, Q=7, seed=seed)
+    logits, points = random_map(B=3, Q=7, seed=seed)
     for sampler in (TargetCandidateSampler(), TargetCandidateSampler(DENSE)):
         constants = sampler.constants(points.device, points.dtype, 3)
         cand, mask = _scripted_sampler()(logits, points, constants, sampler.scalars)

@@ -8,7 +8,7 @@ from pathlib import Path
 import lightning.pytorch as pl
 import pytest
 import torch
-from test_train import compose_train
+from tiny_run import compose_train
 
 from ntt.cli.train import train
 from ntt.lit.checkpoint import resolve_resume
@@ -17,12 +17,6 @@ from ntt.lit.checkpoint import resolve_resume
 # (NTTDataModule's EpochShuffleSampler draws it from (seed, epoch)).
 DETERMINISTIC = ["experiment=quickstart", "trainer.max_epochs=2", "trainer.deterministic=true"]
 DETERMINISTIC += ["data.batch_size=4", "trainer.limit_train_batches=3"]
-
-
-@pytest.fixture(scope="module")
-def data_root(tmp_path_factory) -> Path:
-    """The tiny data cache of this module (built by the first run)."""
-    return tmp_path_factory.mktemp("data")
 
 
 class Killed(RuntimeError):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_storage import fake_sample
+from fake_storage import fake_sample
 
 from ntt.data.sources import ScenarioJob, SplitPlan
 from ntt.data.stats import split_stats, stats_markdown, stats_rows

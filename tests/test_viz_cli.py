@@ -12,14 +12,14 @@ from pathlib import Path
 import matplotlib.image as mpimg
 import numpy as np
 import pytest
-from test_train import compose_train
+from tiny_run import compose_train
 
 from ntt.cli.train import train
 
 
 @pytest.fixture(scope="module")
-def tiny_ckpt(tmp_path_factory) -> Path:
-    data_root, log_dir = tmp_path_factory.mktemp("data"), tmp_path_factory.mktemp("logs")
+def tiny_ckpt(data_root, tmp_path_factory) -> Path:
+    log_dir = tmp_path_factory.mktemp("logs")
     cfg = compose_train(data_root, log_dir, "stage=e2e", "callbacks.bev_pictures.num_samples=0")
     train(cfg)
     return Path(cfg.paths.output_dir) / "checkpoints" / "last.ckpt"
