@@ -23,5 +23,11 @@ VEHICLE, PEDESTRIAN, CYCLIST, OBSTACLE = range(len(AGENT_CLASSES))
 COMMANDS = ("right", "left", "straight")
 RIGHT, LEFT, STRAIGHT = range(len(COMMANDS))
 
+
+def command_name(command: int) -> str:
+    """The name of a command value (``"?"`` for a value outside :data:`COMMANDS`)."""
+    return COMMANDS[command] if 0 <= command < len(COMMANDS) else "?"
+
+
 # The ego box (m): the nuScenes ego vehicle, length x width.
 EGO_LENGTH, EGO_WIDTH = 4.084, 1.85

@@ -18,7 +18,6 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from torch import Tensor
 
-from ntt.data.stats import COMMANDS
 from ntt.viz.draw import (
     AGENT_COLOURS,
     EGO_COLOUR,
@@ -30,7 +29,7 @@ from ntt.viz.draw import (
 )
 from ntt.viz.layers import STEP_S, draw_plan_figure
 from ntt.viz.selection import one_sample, sample_scores
-from ntt.vocabulary import EGO_LENGTH, EGO_WIDTH
+from ntt.vocabulary import EGO_LENGTH, EGO_WIDTH, command_name
 
 __all__ = ["draw_plan_figure", "plan_figure", "side_by_side", "worst_grid", "sample_title"]
 
@@ -54,7 +53,7 @@ def sample_title(
             parts.append("future < 3 s: not scored")
     if "command" in batch:  # LEAK (from GT future): a label only
         turning = ", turning" if "turning" in batch and bool(batch["turning"][i]) else ""
-        parts.append(f"[LEAK] {COMMANDS.get(int(batch['command'][i]), '?')}{turning}")
+        parts.append(f"[LEAK] {command_name(int(batch['command'][i]))}{turning}")
     return " | ".join(parts)
 
 

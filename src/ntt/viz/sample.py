@@ -16,7 +16,6 @@ from pathlib import Path
 import numpy as np
 from matplotlib.lines import Line2D
 
-from ntt.data.stats import COMMANDS
 from ntt.viz.draw import (  # noqa: F401  (MAP_STYLE, AGENT_COLOURS, box_corners re-exported)
     AGENT_COLOURS,
     EGO_COLOUR,
@@ -31,7 +30,7 @@ from ntt.viz.draw import (  # noqa: F401  (MAP_STYLE, AGENT_COLOURS, box_corners
     plot_path,
     setup_bev_axes,
 )
-from ntt.vocabulary import AGENT_CLASSES
+from ntt.vocabulary import AGENT_CLASSES, command_name
 
 OCCUPANCY_TINTS = np.array([[0.70, 0.80, 0.95], [0.50, 0.65, 0.90], [0.30, 0.45, 0.80], [0.10, 0.20, 0.60]])
 
@@ -99,7 +98,7 @@ def _default_title(s: dict) -> str:
         parts.append(f"v {float(s['ego_status'][0]):.1f} m/s")
     if "command" in s:
         turning = " turning" if "turning" in s and bool(s["turning"]) else ""
-        parts.append(f"[LEAK] {COMMANDS.get(int(s['command']), '?')}{turning}")
+        parts.append(f"[LEAK] {command_name(int(s['command']))}{turning}")
     return " | ".join(parts)
 
 
