@@ -58,7 +58,8 @@ def test_kill_and_resume_equals_uninterrupted(data_root, tmp_path):
     assert a["state_dict"].keys() == b["state_dict"].keys()
     for k, v in a["state_dict"].items():
         assert torch.allclose(v, b["state_dict"][k], rtol=1e-5, atol=1e-6), k
-    for key in ("val/loss", "val/l2_avg", "val/col_avg"):
+    keys = ("val/loss", "val/all/l2_stp3_avg", "val/all/col_box_avg", "val/const_vel/turning/l2_stp3_avg")
+    for key in keys:
         assert resumed[key] == pytest.approx(straight[key], rel=1e-5, abs=1e-6), key
 
 
