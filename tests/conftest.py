@@ -1,5 +1,5 @@
-"""Fixtures shared by the test modules: one data cache per session, and tiny checkpoints of both
-training stages (tests/tiny_config.py), each trained once per session on that cache."""
+"""Fixtures shared by several test files (helpers that are not fixtures live in helper modules:
+fake_batch.py, synthetic.py, planner_scene.py, tiny_run.py, fake_storage.py, ap_helpers.py)."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ def data_root(tmp_path_factory) -> Path:
 
 
 def _trained(data_root: Path, log_dir: Path, *overrides: str) -> Path:
-    from tiny_config import compose_train  # lazy: only sessions that use these fixtures import lightning
+    from tiny_run import compose_train  # lazy: only sessions that use these fixtures import lightning
 
     from ntt.cli.train import train
 

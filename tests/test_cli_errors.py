@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from tiny_config import tiny
+from tiny_run import tiny
 
 BIN = Path(sys.executable).parent
 

@@ -13,7 +13,7 @@ from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 from lightning.pytorch import Trainer
 from planner_scene import fake_scene
-from tiny_config import TINY_DATA, TINY_MODEL
+from tiny_run import TINY_DATA, TINY_MODEL
 from torch.utils.data import DataLoader
 
 from ntt.evaluation.loading import load_module
@@ -25,7 +25,6 @@ from ntt.planning import constant_velocity_plan
 
 CONF = conf_dir()
 BASELINES = {"const_vel": ConstVelPlanner, "nav_follow": NavFollowPlanner, "ego_mlp": EgoMLPPlanner}
-TINY_SCENE = [o for o in TINY_MODEL if not o.startswith("model.planner.")]  # these planners have no dim
 
 
 def history(step: tuple[float, float]) -> torch.Tensor:
@@ -157,13 +156,14 @@ def test_parameter_free_planner_with_the_plan_loss_on(tmp_path):
     """Stage e2e (plan loss on) with const_vel, as ntt-train builds it: validation runs, its
     metrics are the const-vel reference's, and a training step still back-propagates (into
     perception only)."""
-    cfg = compose_train(tmp_path, *TINY_SCENE, "model/planner=const_vel", "stage=e2e")
+    cfg = compose_train(tmp_path, *TINY_MODEL, "model/planner=const_vel", "stage=e2e")
     adapt_to_planner(cfg)  # no target module: L_target off
     module = NTTLitModule.from_config(cfg)
     batch = fake_batch(B=3, seed=4)
     batch["ego_history"][:, 2, 1] = -0.5  # const-vel drifts sideways: a nonzero L2
     out = validate(module, batch)
-    assert out["val/l2_avg"] > 0 and out["val/l2_avg"] == pytest.approx(out["val/const_vel/l2_avg"])
+    l2 = out["val/all/l2_stp3_avg"]
+    assert l2 > 0 and l2 == pytest.approx(out["val/const_vel/all/l2_stp3_avg"])
     assert "val/loss/plan_reg" in out and "val/loss/target" not in out
     module.train()
     loss, logs = module.objective(module(batch), batch)  # training_step's loss, without its logging
@@ -187,7 +187,7 @@ def test_rule_based_planner_swapped_into_a_checkpoint(tmp_path, planner, stage):
     for key, value in trained.model.encoder.state_dict().items():
         assert torch.equal(module.model.encoder.state_dict()[key], value)
     out = validate(module, fake_batch(B=3, seed=4))
-    assert out["val/l2_avg"] == out["val/l2_avg"]  # a number, not NaN
+    assert out["val/all/l2_stp3_avg"] == out["val/all/l2_stp3_avg"]  # a number, not NaN
     assert ("val/loss/plan_reg" in out) == (stage == "e2e")
 
 

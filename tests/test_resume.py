@@ -13,7 +13,7 @@ import lightning.pytorch as pl
 import pytest
 import torch
 from hydra.utils import get_class
-from tiny_config import compose_train
+from tiny_run import compose_train
 
 from ntt.cli.train import train
 from ntt.lit.checkpoint import resolve_resume
@@ -78,7 +78,8 @@ def test_kill_and_resume_equals_uninterrupted(data_root, tmp_path):
     assert a["state_dict"].keys() == b["state_dict"].keys()
     for k, v in a["state_dict"].items():
         assert torch.allclose(v, b["state_dict"][k], rtol=1e-5, atol=1e-6), k
-    for key in ("val/loss", "val/l2_avg", "val/col_avg"):
+    keys = ("val/loss", "val/all/l2_stp3_avg", "val/all/col_box_avg", "val/const_vel/turning/l2_stp3_avg")
+    for key in keys:
         assert resumed[key] == pytest.approx(straight[key], rel=1e-5, abs=1e-6), key
     # metrics.csv: both epochs, each row once, as the uninterrupted run logged them
     history = _history(run_dir)

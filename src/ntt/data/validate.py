@@ -38,8 +38,9 @@ import numpy as np
 from ntt.data import bounds
 from ntt.data.errors import DataError
 from ntt.data.lane_graph import LaneGraph, LaneGraphConfig, densify, follow_lanes, match_lanes
-from ntt.data.scenario import AGENT_CLASSES, Route, Scenario, Tracks
+from ntt.data.scenario import Route, Scenario, Tracks
 from ntt.geometry import arc_length, point_to_polyline
+from ntt.vocabulary import AGENT_CLASSES
 
 log = logging.getLogger(__name__)
 _END_HEADING_RUN_M = 2.0  # the route's heading at its end is taken over its last this many m

@@ -33,6 +33,7 @@ from torch import Tensor
 from torchmetrics import Metric
 
 from ntt.metrics.collision_grid import VADGrid, grid_collisions
+from ntt.vocabulary import EGO_LENGTH, EGO_WIDTH
 
 HORIZONS_S = (1, 2, 3)
 STEPS_PER_SECOND = 2  # key frames at 0.5 s
@@ -166,7 +167,7 @@ class PlanCollision(Metric):
     (B, A, 6, 3), agent_future_mask (B, A, 6), agent_mask (B, A), where (B,) | None,
     agent_class=(B, A))``; ``agent_class`` is needed by ``"vad"`` (it draws vehicles, pedestrians
     and cyclists only) and ignored by ``"box"``. ``ego_length`` x ``ego_width`` default to the
-    nuScenes ego box 4.084 m x 1.85 m. ``mode`` (module docstring): ``"box"`` exact oriented boxes
+    nuScenes ego box (:mod:`ntt.vocabulary`). ``mode`` (module docstring): ``"box"`` exact oriented boxes
     (plan heading from :func:`plan_headings` with ``min_step``, GT heading from ``gt[..., 2]``),
     rate over the GT-collision-free steps; ``"vad"`` VAD's occupancy grid ``grid`` (default
     :class:`VADGrid`) and VAD's rate over all steps.
@@ -177,8 +178,8 @@ class PlanCollision(Metric):
 
     def __init__(
         self,
-        ego_length: float = 4.084,
-        ego_width: float = 1.85,
+        ego_length: float = EGO_LENGTH,
+        ego_width: float = EGO_WIDTH,
         min_step: float = HEADING_MIN_STEP,
         mode: str = "box",
         grid: VADGrid | None = None,

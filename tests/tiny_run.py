@@ -1,5 +1,6 @@
-"""The tiny training config of the tests: 2 + 1 + 1 generated scenarios of 8 s, D = 32, 1-2 batches
-(for 2-core CI), composed as ``ntt-train`` would see it."""
+"""Tiny training runs for the tests: the overrides that make a run take seconds on 2 cores and the
+train config as ``ntt-train`` composes it. Import as ``from tiny_run import ...`` (tests/ is on
+sys.path); the shared data cache is the ``data_root`` fixture of conftest.py."""
 
 from __future__ import annotations
 
@@ -20,17 +21,14 @@ TINY_DATA = [
     "data.batch_size=2",
 ]
 TINY_MODEL = [
-    "model.encoder.dim=32",
+    "model.dim=32",
     "model.encoder.widths=[16,32,32]",
-    "model.map_decoder.dim=32",
     "model.map_decoder.num_queries=8",
     "model.map_decoder.num_layers=1",
     "model.map_decoder.ffn_dim=64",
-    "model.agent_decoder.dim=32",
     "model.agent_decoder.num_queries=8",
     "model.agent_decoder.num_layers=1",
     "model.agent_decoder.ffn_dim=64",
-    "model.planner.dim=32",
 ]
 TINY_TRAIN = [
     "trainer.max_epochs=1",
