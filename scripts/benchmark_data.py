@@ -28,8 +28,10 @@ import torch
 from omegaconf import OmegaConf
 
 from ntt.data.dataset import ShardDataset, collate_samples, raster_to_float
-from ntt.data.sources import REPO_ROOT, job_samples, make_scenario, split_plan
+from ntt.data.splits import job_samples, split_plan
 from ntt.data.storage import build_split
+from ntt.paths import REPO_ROOT
+from ntt.scenario.sources import make_scenario
 
 
 def data_config(num_train: int) -> dict:

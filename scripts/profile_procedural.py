@@ -7,7 +7,7 @@
 Prints, per style and package, the median (and 10 / 90 % quantiles) of the whole
 ``generate_scenario`` and the median of its ``build_town`` part (same seed, so the same town),
 wall clock and process CPU time; then the traffic around the ego
-(:mod:`ntt.data.procedural.density`, not timed): agents in the BEV range per sample (mean / p50
+(:mod:`ntt.scenario.procedural.density`, not timed): agents in the BEV range per sample (mean / p50
 / p95), the share of samples with a lead vehicle in the ego's lane within 30 m, the ego's mean
 travel (m) and its share of stopped steps. ``--modules`` times several copies of the package
 (e.g. a frozen baseline on PYTHONPATH), interleaved seed by seed, so that a changing machine
@@ -25,7 +25,7 @@ import time
 
 import numpy as np
 
-from ntt.data.procedural.density import scenario_density
+from ntt.scenario.procedural.density import scenario_density
 
 
 def _timed(fn, seed: int):
@@ -51,7 +51,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seeds", type=int, default=30, help="seeds 0..N-1 per style")
     ap.add_argument("--styles", nargs="+", default=["default", "heldout"])
-    ap.add_argument("--modules", nargs="+", default=["ntt.data.procedural"], help="packages to time")
+    ap.add_argument("--modules", nargs="+", default=["ntt.scenario.procedural"], help="packages to time")
     ap.add_argument("--traffic", nargs="*", default=[], metavar="KEY=VALUE", help="TrafficConfig overrides")
     ap.add_argument("--cprofile", type=int, default=0, metavar="K", help="print the top K functions")
     args = ap.parse_args()

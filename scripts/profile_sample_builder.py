@@ -22,7 +22,7 @@ import time
 
 import numpy as np
 
-from ntt.data.procedural import TownStyle, TrafficConfig, generate_scenario
+from ntt.scenario.procedural import TownStyle, TrafficConfig, generate_scenario
 
 
 def main() -> None:

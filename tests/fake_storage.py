@@ -5,8 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ntt.data.errors import DataError
-from ntt.data.sources import ScenarioJob, SplitPlan
+from ntt.data.splits import SplitPlan
+from ntt.scenario.errors import DataError
+from ntt.scenario.sources import ScenarioJob
 
 BAD_SEED = 13  # fake_runner fails on this seed, as a broken scenario file would
 

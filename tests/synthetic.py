@@ -19,8 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ntt.data.scenario import EgoTrack, MapData, Route, Scenario, Tracks
 from ntt.geometry import arc_length, interpolate_at
+from ntt.scenario.schema import EgoTrack, MapData, Route, Scenario, Tracks
 from ntt.vocabulary import CYCLIST, PEDESTRIAN, VEHICLE
 
 DT, HALF = 0.1, 1.75

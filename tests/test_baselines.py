@@ -122,7 +122,7 @@ def test_eval_prints_planner_and_const_vel_rows(tmp_path, capsys):
 def test_quickstart_script_builds_the_data_set_the_experiments_train_on(tmp_path):
     """scripts/quickstart.sh's ntt-data overrides give the same cache folder and split contents
     as the data config of both quickstart experiments (else stage 1 would rebuild the data)."""
-    from ntt.data.sources import SPLITS, dataset_dir, plain_config, split_plan
+    from ntt.data.splits import SPLITS, dataset_dir, plain_config, split_plan
 
     line = next(li for li in QUICKSTART.read_text().splitlines() if li.startswith("DATA_OVERRIDES=("))
     script = shlex.split(line.removeprefix("DATA_OVERRIDES=(").removesuffix(")"))

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from ntt.data.dataset import ShardDataset, collate_samples
-from ntt.data.sources import REPO_ROOT
+from ntt.paths import REPO_ROOT
 
 BIN = Path(sys.executable).parent
 SHARED = REPO_ROOT.parent / "shared" / "data" / "scenarionet_nuscenes_mini"

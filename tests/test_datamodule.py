@@ -109,7 +109,7 @@ def test_datamodule_from_the_yaml_prepares_and_serves_real_batches(tmp_path):
     from hydra.utils import instantiate
     from omegaconf import OmegaConf
 
-    from ntt.data.sources import REPO_ROOT
+    from ntt.paths import REPO_ROOT
 
     cfg = OmegaConf.load(REPO_ROOT / "conf" / "data" / "procedural.yaml")
     cfg.merge_with({"cache_root": str(tmp_path), "seed": 0, "workers": 1, "num_workers": 0, "batch_size": 4})

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from ntt.data.lane_graph import LaneGraph, LaneGraphConfig, densify, infer_lane_graph, match_lanes
+from ntt.scenario.lane_graph import LaneGraph, LaneGraphConfig, densify, infer_lane_graph, match_lanes
 
 
 def line(x0: float, y0: float, x1: float, y1: float, n: int = 11) -> np.ndarray:

@@ -16,7 +16,6 @@ import pytest
 import torch
 import vad_reference as ref
 
-from ntt.data.scenario import CYCLIST, OBSTACLE, PEDESTRIAN, VEHICLE
 from ntt.metrics.collision_grid import (
     VADGrid,
     agent_corner_pixels,
@@ -26,6 +25,7 @@ from ntt.metrics.collision_grid import (
     grid_collisions,
 )
 from ntt.metrics.planning import PlanCollision, ego_agent_collisions, full_future, plan_headings
+from ntt.vocabulary import CYCLIST, OBSTACLE, PEDESTRIAN, VEHICLE
 
 T = 6
 L, W = 4.084, 1.85

@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ntt.data.procedural import TownStyle, TrafficConfig, generate_scenario
-from ntt.data.procedural.boxes import box_corners, boxes_overlap
-from ntt.data.validate import validate_scenario
 from ntt.geometry import arc_length, point_to_polyline
+from ntt.scenario.procedural import TownStyle, TrafficConfig, generate_scenario
+from ntt.scenario.procedural.boxes import box_corners, boxes_overlap
+from ntt.scenario.validate import validate_scenario
 from ntt.vocabulary import PEDESTRIAN, VEHICLE
 
 SEEDS = range(20)

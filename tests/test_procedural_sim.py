@@ -1,5 +1,5 @@
 """The simulation's event-driven parts against slow references and hand-worked cases: lane
-occupancy, leaders and next connectors (:mod:`ntt.data.procedural.occupancy`), junction
+occupancy, leaders and next connectors (:mod:`ntt.scenario.procedural.occupancy`), junction
 reservations (:mod:`.reservations`), pedestrians at crossings (:mod:`.crossings`)."""
 
 from __future__ import annotations
@@ -7,10 +7,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ntt.data.procedural.crossings import Walkers
-from ntt.data.procedural.occupancy import LaneOccupancy
-from ntt.data.procedural.paths import chain_lanes, stack_entries
-from ntt.data.procedural.reservations import Reservations
+from ntt.scenario.procedural.crossings import Walkers
+from ntt.scenario.procedural.occupancy import LaneOccupancy
+from ntt.scenario.procedural.paths import chain_lanes, stack_entries
+from ntt.scenario.procedural.reservations import Reservations
 
 RELEASE, STOP_BACK, LOOKAHEAD = 1.0, 4.0, 4
 

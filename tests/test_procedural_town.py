@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ntt.data.procedural import TownStyle, TrafficConfig, build_town, generate_scenario
-from ntt.data.procedural.boxes import box_corners, boxes_overlap
-from ntt.data.procedural.junctions import bezier
-from ntt.data.procedural.paths import make_paths, speed_envelope
 from ntt.frames import wrap_angle
+from ntt.scenario.procedural import TownStyle, TrafficConfig, build_town, generate_scenario
+from ntt.scenario.procedural.boxes import box_corners, boxes_overlap
+from ntt.scenario.procedural.junctions import bezier
+from ntt.scenario.procedural.paths import make_paths, speed_envelope
 from ntt.vocabulary import LEFT, RIGHT, STRAIGHT
 
 STYLES = [TownStyle.default(), TownStyle.heldout()]

@@ -9,13 +9,13 @@ import dataclasses
 import numpy as np
 import pytest
 
-from ntt.data.procedural import TownStyle, TrafficConfig, build_town, generate_scenario
-from ntt.data.procedural.density import key_steps, scenario_density
-from ntt.data.procedural.expert import plan_ego
-from ntt.data.procedural.near_ego import ego_drive, safe_gap, start_xy
-from ntt.data.procedural.pedestrians import GATE_CLEARANCE, spawn_pedestrians
-from ntt.data.procedural.traffic import EGO_HALF_LENGTH, spawn_vehicles
-from ntt.data.scenario import EgoTrack, MapData, Route, Scenario, Tracks
+from ntt.scenario.procedural import TownStyle, TrafficConfig, build_town, generate_scenario
+from ntt.scenario.procedural.density import key_steps, scenario_density
+from ntt.scenario.procedural.expert import plan_ego
+from ntt.scenario.procedural.near_ego import ego_drive, safe_gap, start_xy
+from ntt.scenario.procedural.pedestrians import GATE_CLEARANCE, spawn_pedestrians
+from ntt.scenario.procedural.traffic import EGO_HALF_LENGTH, spawn_vehicles
+from ntt.scenario.schema import EgoTrack, MapData, Route, Scenario, Tracks
 from ntt.vocabulary import PEDESTRIAN, VEHICLE
 
 CFG = TrafficConfig()

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from synthetic import DT, Mover, _seg, build, straight_road_scenario, turn_scenario
 
-from ntt.data.errors import DataError
 from ntt.sample.builder import build_samples, ego_status
 from ntt.sample.config import SampleConfig
+from ntt.scenario.errors import DataError
 from ntt.vocabulary import PEDESTRIAN
 
 CONTRACT = {  # key: (shape with -1 for M / A, dtype), docs/architecture.md

@@ -3,7 +3,6 @@
 import numpy as np
 from synthetic import straight_road_scenario, turn_scenario
 
-from ntt.data.scenario import MapData
 from ntt.sample.config import MapElementConfig
 from ntt.sample.map_elements import (
     BOUNDARY,
@@ -16,6 +15,7 @@ from ntt.sample.map_elements import (
     lanegap_paths,
     map_elements,
 )
+from ntt.scenario.schema import MapData
 
 BOX = ((-30.0, 30.0), (-15.0, 15.0))
 

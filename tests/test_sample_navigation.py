@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 from synthetic import straight_road_scenario, turn_scenario
 
-from ntt.data.errors import DataError
-from ntt.data.scenario import Route
 from ntt.frames import from_ego
 from ntt.sample.builder import ScenarioContext, build_samples
 from ntt.sample.config import NavConfig, SampleConfig
 from ntt.sample.navigation import build_navigation_route, nav_path, smooth_noise
+from ntt.scenario.errors import DataError
+from ntt.scenario.schema import Route
 
 
 def cfg(**nav) -> SampleConfig:

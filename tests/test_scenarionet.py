@@ -15,12 +15,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ntt.data.errors import DataError
-from ntt.data.scenarionet import read_scenarionet
-from ntt.data.validate import validate_scenario
 from ntt.geometry import arc_length, interpolate_at, point_to_polyline
 from ntt.sample.builder import build_samples
 from ntt.sample.config import SampleConfig
+from ntt.scenario.errors import DataError
+from ntt.scenario.scenarionet import read_scenarionet
+from ntt.scenario.validate import validate_scenario
 from ntt.vocabulary import CYCLIST, OBSTACLE, PEDESTRIAN, VEHICLE
 
 SHARED = Path(
@@ -391,8 +391,8 @@ def ego_state(raw: dict) -> dict:
 GUARDED_READ = """
 import resource, sys
 resource.setrlimit(resource.RLIMIT_AS, (3 << 30, 3 << 30))
-from ntt.data.errors import DataError
-from ntt.data.scenarionet import read_scenarionet
+from ntt.scenario.errors import DataError
+from ntt.scenario.scenarionet import read_scenarionet
 try:
     read_scenarionet(sys.argv[1])
 except DataError as e:

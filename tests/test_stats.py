@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 from fake_storage import fake_sample
 
-from ntt.data.sources import ScenarioJob, SplitPlan
+from ntt.data.splits import SplitPlan
 from ntt.data.stats import split_stats, stats_markdown, stats_rows
 from ntt.data.storage import build_split
+from ntt.scenario.sources import ScenarioJob
 
 # four samples: (turning, command, agents A, map elements M, ego speed, nav_error)
 HAND = [

@@ -15,10 +15,12 @@ import pytest
 from fake_storage import assert_same, expected, fake_plan, fake_runner, fake_sample
 
 from ntt.data.dataset import ShardDataset
-from ntt.data.errors import CacheError, DataError
+from ntt.data.errors import CacheError
 from ntt.data.shards import pack_samples, write_shard
-from ntt.data.sources import JobOutput, ScenarioJob
+from ntt.data.splits import JobOutput
 from ntt.data.storage import MANIFEST, build_split, ensure_split, file_sha256, read_manifest
+from ntt.scenario.errors import DataError
+from ntt.scenario.sources import ScenarioJob
 
 
 @pytest.fixture

@@ -7,10 +7,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from ntt.data.errors import DataError
-from ntt.data.scenario import EgoTrack, MapData, Route, Scenario, Tracks
-from ntt.data.validate import validate_scenario
 from ntt.geometry import arc_length
+from ntt.scenario.errors import DataError
+from ntt.scenario.schema import EgoTrack, MapData, Route, Scenario, Tracks
+from ntt.scenario.validate import validate_scenario
 
 
 def make_scenario(steps: int = 61, speed: float = 10.0, agents: int = 2) -> Scenario:

@@ -15,7 +15,7 @@ from ntt.viz.figures import sample_title
 from ntt.vocabulary import AGENT_CLASSES, COMMANDS, LEFT, MAP_CLASSES, RIGHT, STRAIGHT, command_name
 
 SRC = Path(vocabulary.__file__).parent
-INTERNALS = ("ntt.sample", "ntt.data.scenario", "ntt.data.stats")  # where these names lived before
+INTERNALS = ("ntt.sample", "ntt.scenario.schema", "ntt.data.stats")  # where these names lived before
 
 
 def ntt_imports(path: Path) -> set[str]:
@@ -45,12 +45,21 @@ def test_vocabulary_is_the_ground_floor():
 def test_metrics_and_model_take_the_vocabulary_not_the_data_internals():
     for layer in ("metrics", "model", "losses", "viz"):
         for path in (SRC / layer).rglob("*.py"):
-            bad = {
-                m
-                for m in ntt_imports(path)
-                if m.startswith(("ntt.sample", "ntt.data.scenario", "ntt.data.stats"))
-            }
+            bad = {m for m in ntt_imports(path) if m.startswith(INTERNALS)}
             assert not bad, f"{path.relative_to(SRC)} imports {bad}"
+
+
+# the data layers from the bottom up: each imports only the ground floor and the layers below it
+DATA_LAYERS = ("ntt.scenario", "ntt.sample", "ntt.data")
+GROUND = ("ntt.vocabulary", "ntt.frames", "ntt.geometry", "ntt.paths")
+
+
+def test_data_layers_import_only_downwards():
+    for i, layer in enumerate(DATA_LAYERS):
+        allowed = (*GROUND, *DATA_LAYERS[: i + 1])
+        for path in (SRC / layer.split(".")[1]).rglob("*.py"):
+            bad = {m for m in ntt_imports(path) if m not in ("ntt",) and not m.startswith(allowed)}
+            assert not bad, f"{path.relative_to(SRC)} ({layer}) imports {bad}"
 
 
 def test_titles_name_the_command_from_the_vocabulary():

@@ -1,6 +1,6 @@
-# The embedded default data set: procedural towns (ntt.data.procedural), built into shards by
+# The embedded default data set: procedural towns (ntt.scenario.procedural), built into shards by
 # `ntt-data` and served by NTTDataModule (ntt-train instantiates this group). Data-set keys below
-# are read by ntt.data.sources (the one place where they become dataclasses); a section
+# are read by ntt.data.splits (the one place where they become dataclasses); a section
 # (styles / traffic / sample) holds overrides of the dataclass defaults, any field may be set.
 _target_: ntt.data.datamodule.NTTDataModule  # the class ntt-train instantiates
 # --- loading (not part of the cache's identity) ---
@@ -26,11 +26,11 @@ seed_base:                      # scenario i of a split uses seed seed_base[spli
   train: 0                     # training seeds 0, 1, ...
   val: 1000000                 # validation seeds
   test: 2000000                # test seeds
-styles:                         # TownStyle preset per split (ntt/data/procedural/style.py): default | heldout
+styles:                         # TownStyle preset per split (ntt/scenario/procedural/style.py): default | heldout
   train: default               # training towns
   val: default                 # validation towns (same style, other seeds)
   test: heldout                 # test towns come from a style never seen in training
-traffic:                        # TrafficConfig overrides (ntt/data/procedural/style.py; its defaults: 30 vehicles, 30 parked, 24 pedestrians, mostly near the ego), e.g.
+traffic:                        # TrafficConfig overrides (ntt/scenario/procedural/style.py; its defaults: 30 vehicles, 30 parked, 24 pedestrians, mostly near the ego), e.g.
   duration_s: 20.0              # scenario length (s)
 sample:                         # SampleConfig overrides (ntt/sample/config.py): nested nav / raster / map
   nav:                          # NavConfig (ntt/sample/config.py)

@@ -1,4 +1,4 @@
-# Real scenes in ScenarioNet format (ntt.data.scenarionet): the .pkl files listed per split.
+# Real scenes in ScenarioNet format (ntt.scenario.scenarionet): the .pkl files listed per split.
 # With the two nuScenes-mini scenes shipped in shared/ both are in `test` (~30 samples each):
 # there is nothing to train on, it is an evaluation / sanity set. Use: data=scenarionet.
 defaults:
@@ -12,7 +12,7 @@ splits:                         # file names (in dir) per split
   train: []                    # no real scenes for training by default
   val: []                      # none for validation
   test: [scene-0061.pkl, scene-0103.pkl]  # both shared nuScenes scenes
-reader: {}                      # ScenarioNetConfig overrides (ntt/data/scenarionet.py), e.g. default_lane_width_m
+reader: {}                      # ScenarioNetConfig overrides (ntt/scenario/scenarionet.py), e.g. default_lane_width_m
 num_train: null                 # (procedural only)
 num_val: null                   # unused: the file lists above define the splits
 num_test: null                  # unused: the file lists above define the splits

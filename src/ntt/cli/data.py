@@ -15,7 +15,7 @@ from pathlib import Path
 from omegaconf import DictConfig
 
 from ntt.cli.errors import ntt_main
-from ntt.data.sources import SPLITS, dataset_dir, plain_config, split_plan
+from ntt.data.splits import SPLITS, dataset_dir, plain_config, split_plan
 from ntt.data.storage import DEFAULT_SHARD_SIZE, ensure_split
 
 log = logging.getLogger(__name__)

@@ -26,8 +26,9 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig
 
-from ntt.data.errors import CacheError, DataError
+from ntt.data.errors import CacheError
 from ntt.paths import conf_dir
+from ntt.scenario.errors import DataError
 
 log = logging.getLogger(__name__)
 

@@ -1,1 +1,2 @@
-
+"""Sample storage: splits, shards, the cache, the torch Dataset and the DataModule. Above
+:mod:`ntt.sample` and :mod:`ntt.scenario`."""

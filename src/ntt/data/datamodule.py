@@ -11,7 +11,7 @@ import torch
 from torch.utils.data import DataLoader, Sampler
 
 from ntt.data.dataset import ShardDataset, collate_samples, raster_to_float
-from ntt.data.sources import SPLITS, dataset_dir, plain_config, split_plan
+from ntt.data.splits import SPLITS, dataset_dir, plain_config, split_plan
 from ntt.data.storage import DEFAULT_SHARD_SIZE, ensure_split
 
 STAGE_SPLITS = {"fit": ("train", "val"), "validate": ("val",), "test": ("test",), "predict": ("test",)}
@@ -48,12 +48,12 @@ def seed_worker(worker_id: int) -> None:
 class NTTDataModule(pl.LightningDataModule):
     """The splits of one data config (``conf/data/*.yaml``) as DataLoaders of collated batches.
 
-    The data-set keys (source, counts, styles, traffic, sample ...; see :mod:`ntt.data.sources`)
+    The data-set keys (source, counts, styles, traffic, sample ...; see :mod:`ntt.data.splits`)
     come as the mapping ``data`` or, as Hydra's ``instantiate`` passes the flat ``conf/data``
     group, as keyword arguments; the loader knobs are named:
 
     data_dir            the cache folder holding ``train/ val/ test/``; default
-                        :func:`ntt.data.sources.dataset_dir` (``<cache_root>/<name>-<hash8>``)
+                        :func:`ntt.data.splits.dataset_dir` (``<cache_root>/<name>-<hash8>``)
     batch_size          samples per batch
     num_workers         DataLoader worker processes (0: load in the main process)
     pin_memory          pin batches in page-locked memory (for a GPU)

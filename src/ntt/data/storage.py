@@ -9,7 +9,7 @@ scenarios) and ``manifest.json``::
     shards: [{file, scenarios, samples, size, sha256}],
     skipped: [{file, scene, reason}]   (only under skip_bad)
     fallbacks: {name: [{file, scene, value}]}   (the scenarios each validation fallback of
-               ntt.data.validate changed: route_extended_m = a route extended along the lane
+               ntt.scenario.validate changed: route_extended_m = a route extended along the lane
                graph, agents_dropped_nonfinite, agent_steps_invalidated; each logged as a count)
 
 :func:`ensure_split` reuses a cache whose config hash matches (logged "reusing cache ..."),
@@ -43,9 +43,11 @@ from pathlib import Path
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
 import ntt
-from ntt.data.errors import CacheError, DataError
+from ntt.data.errors import CacheError
 from ntt.data.shards import key_schema, pack_samples, write_shard
-from ntt.data.sources import FALLBACKS, JobOutput, ScenarioJob, SplitPlan, config_hash
+from ntt.data.splits import FALLBACKS, JobOutput, SplitPlan, config_hash
+from ntt.scenario.errors import DataError
+from ntt.scenario.sources import ScenarioJob
 
 log = logging.getLogger(__name__)
 MANIFEST = "manifest.json"

@@ -10,6 +10,7 @@ from typing import Any
 from hydra.utils import get_class, instantiate
 from omegaconf import DictConfig, OmegaConf, open_dict
 
+from ntt.data.splits import sample_config
 from ntt.lit.objective import check_weights
 from ntt.paths import conf_dir  # noqa: F401  (re-exported: the CLIs and tests import it from here)
 
@@ -26,8 +27,6 @@ def data_nav_points(data_cfg: DictConfig) -> int:
     """m of the data config: the effective ``sample.nav.num_points`` (dataclass default where the
     yaml leaves it out). ``data_cfg`` is the datamodule config; its data-set section is its
     ``data`` argument when it has one."""
-    from ntt.data.sources import sample_config
-
     section = data_cfg.get("data", data_cfg) if isinstance(data_cfg.get("data"), DictConfig) else data_cfg
     return int(sample_config(OmegaConf.to_container(section, resolve=True)).nav.num_points)
 

@@ -45,7 +45,7 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
-from ntt.data.scenario import CYCLIST, PEDESTRIAN, VEHICLE
+from ntt.vocabulary import CYCLIST, PEDESTRIAN, VEHICLE
 
 _EDGE_EPS = 1e-9  # inclusive-edge tolerance when rasterizing the footprint (cell units)
 _FIX = 16  # OpenCV's XY_SHIFT: polygon edge crossings in 16.16 fixed point

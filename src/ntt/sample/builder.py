@@ -21,8 +21,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ntt.data.errors import DataError
-from ntt.data.scenario import EgoTrack, Scenario
 from ntt.frames import FUTURE_FRAMES, HISTORY_FRAMES, KEYFRAME_DT, wrap_angle
 from ntt.sample.config import SampleConfig
 from ntt.sample.labels import command_from_future, turning_from_future
@@ -31,6 +29,8 @@ from ntt.sample.navigation import NavigationRoute, build_navigation_route, nav_p
 from ntt.sample.polylines import to_ego_rows
 from ntt.sample.raster import RasterGrid, agent_layers_frames
 from ntt.sample.static_raster import StaticRaster, build_static_raster, static_layers_frames
+from ntt.scenario.errors import DataError
+from ntt.scenario.schema import EgoTrack, Scenario
 
 _NAV, _WORN, _SENSOR = range(3)  # rng streams
 

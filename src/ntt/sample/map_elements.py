@@ -35,7 +35,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ntt.data.scenario import MapData
 from ntt.sample.config import MapElementConfig
 from ntt.sample.polylines import (
     Box,
@@ -48,6 +47,7 @@ from ntt.sample.polylines import (
     resample_rows,
     to_ego_rows,
 )
+from ntt.scenario.schema import MapData
 from ntt.vocabulary import BOUNDARY, CENTERLINE, CROSSING, DIVIDER
 
 __all__ = [

@@ -32,11 +32,11 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ntt.data.scenario import MapData, Route
 from ntt.frames import to_ego
 from ntt.geometry import arc_length, interpolate_at, resample_max_spacing, resample_spacing, simplify
 from ntt.sample.config import NavConfig
 from ntt.sample.polylines import resample_max_spacing_rows
+from ntt.scenario.schema import MapData, Route
 
 _DENSE = 1.0  # working resolution of the route (m)
 _HEADING_RUN = 20.0  # the drive's initial direction is taken over its first this many m

@@ -19,10 +19,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ntt.data.scenario import MapData
 from ntt.sample.config import RasterConfig
 from ntt.sample.polylines import arc_lengths, gather_ranges, resample_max_spacing_rows
 from ntt.sample.raster import RasterGrid
+from ntt.scenario.schema import MapData
 
 STATIC_CHANNELS = 4  # drivable, dividers, boundaries, crossings
 DRIVABLE, DIVIDERS, BOUNDARIES, CROSSINGS = range(STATIC_CHANNELS)

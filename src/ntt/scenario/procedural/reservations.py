@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ntt.data.procedural.occupancy import INF, LaneOccupancy
+from ntt.scenario.procedural.occupancy import INF, LaneOccupancy
 
 PRIORITY_TIME = -1e18  # the request time for a priority connector: before any step, after -inf
 

@@ -74,7 +74,7 @@ class TrafficConfig:
     num_pedestrians: int = 24
     spawn_scale: float = 150.0  # town-wide spawns: weight exp(-distance to the ego start / scale) (m)
     # Near the ego's drive (its path from near_ego_behind behind the start to duration_s at its
-    # desired speed ahead; "near": within near_ego_radius of it), see ntt.data.procedural.near_ego:
+    # desired speed ahead; "near": within near_ego_radius of it), see ntt.scenario.procedural.near_ego:
     near_ego_radius: float = 30.0  # (m) covers the BEV range's half width and the junction arms
     near_ego_behind: float = 20.0  # (m) the drive starts this far behind the ego
     near_ego_frac: float = 0.8  # share of the moving vehicles spawned on road lanes near the drive

@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ntt.data.procedural.paths import LaneEntries
-from ntt.data.procedural.town import Town
+from ntt.scenario.procedural.paths import LaneEntries
+from ntt.scenario.procedural.town import Town
 
 GATE_HOLD_BEFORE = 1.0  # a pedestrian holds its crossing from this far before its gate (m)
 COMMIT_MIN_SPEED = 0.3  # a vehicle slower than this (m/s) is committed only to a crossing it is on

@@ -4,8 +4,8 @@ The route is resampled every meter, lanes are densified every 0.5 m, the static 
 the ego's drive at 0.25 m: one absurd coordinate (a position of 1e9 m) would make any of them
 ask for gigabytes. Every source's scene is checked against these named bounds first (the
 ScenarioNet reader before it builds the lane graph and the route, then
-:func:`ntt.data.validate.validate_scenario` again for every source); a scene outside them is a
-:class:`~ntt.data.errors.DataError` naming the cause.
+:func:`ntt.scenario.validate.validate_scenario` again for every source); a scene outside them is a
+:class:`~ntt.scenario.errors.DataError` naming the cause.
 
 ``MAX_EGO_SPEED_MPS``
     No step of the ego may move faster than this (a jump of impossible speed).
@@ -26,7 +26,7 @@ from typing import NoReturn
 
 import numpy as np
 
-from ntt.data.lane_graph import densify
+from ntt.scenario.lane_graph import densify
 
 MAX_EGO_SPEED_MPS = 70.0  # 252 km/h
 MAX_DRIVE_EXTENT_M = 3_000.0

@@ -12,8 +12,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ntt.data.procedural.network import RoadNetwork
 from ntt.geometry import arc_length
+from ntt.scenario.procedural.network import RoadNetwork
 
 PARKING_SPACING = 6.8  # distance between parking slots along a strip (m)
 PARKING_CLEARANCE = 8.0  # no parking this close to a crossing (m)

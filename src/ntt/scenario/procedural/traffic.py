@@ -9,7 +9,7 @@ Moving vehicles, in this order (each kept only where it starts clear of the othe
   lanes, their neighbours, the oncoming lanes and the arms of the junctions it passes;
 - the rest town-wide (lane weight ``exp(-distance to the ego start / spawn_scale)``).
 The last two drive random lane walks. On the ego's own lanes a vehicle starts only at the safe
-gap (:func:`~ntt.data.procedural.near_ego.safe_gap`) ahead of or behind the ego. Parked cars
+gap (:func:`~ntt.scenario.procedural.near_ego.safe_gap`) ahead of or behind the ego. Parked cars
 take a share ``parked_near_frac`` of the parking slots near the drive, the rest town-wide.
 """
 
@@ -19,12 +19,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ntt.data.procedural.expert import EgoPlan
-from ntt.data.procedural.near_ego import Drive, near_weights, safe_gap, start_xy
-from ntt.data.procedural.paths import chain_lanes
-from ntt.data.procedural.style import TownStyle, TrafficConfig
-from ntt.data.procedural.town import Town
 from ntt.geometry import arc_length
+from ntt.scenario.procedural.expert import EgoPlan
+from ntt.scenario.procedural.near_ego import Drive, near_weights, safe_gap, start_xy
+from ntt.scenario.procedural.paths import chain_lanes
+from ntt.scenario.procedural.style import TownStyle, TrafficConfig
+from ntt.scenario.procedural.town import Town
 from ntt.vocabulary import EGO_LENGTH, STRAIGHT
 
 STRAIGHT_WEIGHT = 2.0  # random lane walks: a straight connector is twice as likely as a turn

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ntt.data.procedural.style import TownStyle
+from ntt.scenario.procedural.style import TownStyle
 
 REFERENCE_SPACING = 2.5  # vertex spacing of the reference lines (m)
 

@@ -1,11 +1,7 @@
-"""From the data config (``conf/data/*.yaml``) to the scenario jobs of a split.
+"""From the data config (``conf/data/*.yaml``) to the scenario jobs of a split, and from a job to
+its Samples: the sample-storage layer's view of the sources (:mod:`ntt.scenario.sources`).
 
-This is the ONE place where the Hydra data config becomes the dataclasses of the pipeline
-(:class:`~ntt.data.procedural.TownStyle`, ``TrafficConfig``, :class:`~ntt.sample.config.SampleConfig`):
-a yaml section holds overrides of the dataclass defaults, nested sections map to nested
-dataclasses, and an unknown key is an error.
-
-Sources
+Splits
     ``procedural``  ``num_<split>`` scenarios per split, seeds ``seed_base[split] + index``;
                     the seed ranges of the splits must not overlap (disjoint worlds), and each
                     split names its town style preset (``test``: the held-out style).
@@ -24,49 +20,24 @@ from pathlib import Path
 from typing import Any
 
 import ntt
-from ntt.data.errors import DataError
-from ntt.data.scenario import Scenario
 from ntt.paths import REPO_ROOT
+from ntt.sample.builder import build_samples
+from ntt.sample.config import SampleConfig
+from ntt.scenario.errors import DataError
+from ntt.scenario.sources import (
+    SOURCES,
+    ScenarioJob,
+    from_overrides,
+    make_scenario,
+    reader_config,
+    town_style,
+    traffic_config,
+)
 
 SPLITS = ("train", "val", "test")
-SOURCES = ("procedural", "scenarionet")
 
 
-@dataclass(frozen=True)
-class ScenarioJob:
-    """One scenario of a split: where it comes from and the seed of its samples' noise."""
-
-    source: str
-    split: str
-    index: int  # scenario index in the split (Sample ``meta[0]``)
-    seed: int  # procedural world seed; also seeds the sample builder (navigation noise)
-    path: str = ""  # scenarionet: the .pkl file
-    style: Any = None  # procedural: TownStyle
-    traffic: Any = None  # procedural: TrafficConfig
-    reader: Any = None  # scenarionet: ScenarioNetConfig
-
-    @property
-    def name(self) -> str:
-        """What a DataError names as the file."""
-        return self.path or f"procedural seed {self.seed}"
-
-
-def make_scenario(job: ScenarioJob) -> Scenario:
-    """The (validated) Scenario of a job. Raises DataError naming the file and scene."""
-    from ntt.data.validate import validate_scenario
-
-    if job.source == "procedural":
-        from ntt.data.procedural import generate_scenario
-
-        scn = generate_scenario(job.seed, job.style, job.traffic)
-    else:
-        from ntt.data.scenarionet import read_scenarionet
-
-        scn = read_scenarionet(job.path, job.reader)
-    return validate_scenario(scn, file=job.name)  # a no-op copy where the reader validated
-
-
-# The fallbacks of validation (ntt.data.validate) a split's manifest lists per scenario.
+# The fallbacks of validation (ntt.scenario.validate) a split's manifest lists per scenario.
 FALLBACKS = ("route_extended_m", "agents_dropped_nonfinite", "agent_steps_invalidated")
 
 
@@ -81,8 +52,6 @@ class JobOutput:
 
 def job_output(job: ScenarioJob, sample_cfg: Any) -> JobOutput:
     """The full pipeline of one job: scenario -> validated -> its Samples, with its notes."""
-    from ntt.sample.builder import build_samples
-
     scn = make_scenario(job)
     try:
         samples = build_samples(scn, sample_cfg, scenario_index=job.index, seed=job.seed)
@@ -175,48 +144,7 @@ def scenarionet_dir(cfg: Mapping) -> Path:
 
 
 def sample_config(cfg: Mapping) -> Any:
-    from ntt.sample.config import SampleConfig
-
     return from_overrides(SampleConfig(), cfg.get("sample") or {}, "sample")
-
-
-def town_style(cfg: Mapping, split: str) -> Any:
-    from ntt.data.procedural import TownStyle
-
-    presets = {"default": TownStyle.default, "heldout": TownStyle.heldout}
-    name = cfg["styles"][split]
-    if name not in presets:
-        raise ValueError(f"styles.{split} = {name!r}; expected one of {sorted(presets)}")
-    return presets[name]()
-
-
-def traffic_config(cfg: Mapping) -> Any:
-    from ntt.data.procedural import TrafficConfig
-
-    return from_overrides(TrafficConfig(), cfg.get("traffic") or {}, "traffic")
-
-
-def reader_config(cfg: Mapping) -> Any:
-    from ntt.data.scenarionet import ScenarioNetConfig
-
-    return from_overrides(ScenarioNetConfig(), cfg.get("reader") or {}, "reader")
-
-
-def from_overrides(default: Any, overrides: Mapping, where: str) -> Any:
-    """A copy of the dataclass instance ``default`` with ``overrides`` applied; a nested
-    mapping overrides a nested dataclass, a list becomes a tuple where the default is one."""
-    fields = {f.name for f in dataclasses.fields(default)}
-    changes = {}
-    for key, value in overrides.items():
-        if key not in fields:
-            raise ValueError(f"unknown key {where}.{key}; expected one of {sorted(fields)}")
-        current = getattr(default, key)
-        if dataclasses.is_dataclass(current) and isinstance(value, Mapping):
-            value = from_overrides(current, value, f"{where}.{key}")
-        elif isinstance(current, tuple) and isinstance(value, list):
-            value = tuple(value)
-        changes[key] = value
-    return dataclasses.replace(default, **changes)
 
 
 def _check_disjoint_seeds(cfg: Mapping) -> None:

@@ -17,16 +17,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from ntt.data.procedural.boxes import box_corners, boxes_overlap
-from ntt.data.procedural.expert import EgoPlan, plan_ego
-from ntt.data.procedural.near_ego import ego_drive, start_xy
-from ntt.data.procedural.paths import make_paths, speed_envelope, stack_entries
-from ntt.data.procedural.pedestrians import Pedestrians, spawn_pedestrians
-from ntt.data.procedural.simulate import SimInput, SimResult, simulate
-from ntt.data.procedural.style import TownStyle, TrafficConfig
-from ntt.data.procedural.town import Town, build_town
-from ntt.data.procedural.traffic import Parked, Vehicles, place_parked, spawn_vehicles
-from ntt.data.scenario import EgoTrack, Route, Scenario, Tracks
+from ntt.scenario.procedural.boxes import box_corners, boxes_overlap
+from ntt.scenario.procedural.expert import EgoPlan, plan_ego
+from ntt.scenario.procedural.near_ego import ego_drive, start_xy
+from ntt.scenario.procedural.paths import make_paths, speed_envelope, stack_entries
+from ntt.scenario.procedural.pedestrians import Pedestrians, spawn_pedestrians
+from ntt.scenario.procedural.simulate import SimInput, SimResult, simulate
+from ntt.scenario.procedural.style import TownStyle, TrafficConfig
+from ntt.scenario.procedural.town import Town, build_town
+from ntt.scenario.procedural.traffic import Parked, Vehicles, place_parked, spawn_vehicles
+from ntt.scenario.schema import EgoTrack, Route, Scenario, Tracks
 from ntt.vocabulary import EGO_LENGTH, EGO_WIDTH, PEDESTRIAN, VEHICLE
 
 __all__ = ["TownStyle", "TrafficConfig", "generate_scenario", "build_town", "Town"]

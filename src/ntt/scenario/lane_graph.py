@@ -18,7 +18,7 @@ road ids
     Connected components of: the neighbour relation, the same test with opposite headings (the
     other direction of the road), and lanes that branch from or merge into one point (the
     connectors of one junction). Along a road the id changes wherever its lanes are split into
-    segments; it is a road *segment* id, as :class:`ntt.data.scenario.MapData` asks.
+    segments; it is a road *segment* id, as :class:`ntt.scenario.schema.MapData` asks.
 
 :func:`match_lanes` finds, for the poses of a path (e.g. the ego's logged drive), the nearest
 lane by position and heading, kept consistent with the graph along the path; the ScenarioNet

@@ -4,7 +4,7 @@ All coordinates are in the scenario's **global frame** (meters, radians; see :mo
 Time runs at a fixed ``dt`` (0.1 s); ``T`` is the number of steps.
 
 Every source (procedural towns, ScenarioNet pickles, nuScenes) produces this and nothing else;
-:func:`ntt.data.validate.validate_scenario` checks its invariants before a sample is built.
+:func:`ntt.scenario.validate.validate_scenario` checks its invariants before a sample is built.
 """
 
 from __future__ import annotations

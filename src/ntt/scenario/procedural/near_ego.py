@@ -18,9 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ntt.data.procedural.expert import EgoPlan
-from ntt.data.procedural.style import TrafficConfig
 from ntt.geometry import arc_length, interpolate_at
+from ntt.scenario.procedural.expert import EgoPlan
+from ntt.scenario.procedural.style import TrafficConfig
 
 DRIVE_SPACING = 5.0  # m
 

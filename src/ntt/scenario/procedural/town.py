@@ -1,4 +1,4 @@
-"""A procedural town: road network -> :class:`ntt.data.scenario.MapData` plus what the
+"""A procedural town: road network -> :class:`ntt.scenario.schema.MapData` plus what the
 simulation needs about it (lane lengths, turn classes, connector conflicts, crossings).
 
 Global frame: x east, y north, meters. Lane ids: road lanes first (road by road, direction 0
@@ -12,11 +12,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ntt.data.procedural.junctions import build_junctions
-from ntt.data.procedural.network import RoadNetwork, build_network
-from ntt.data.procedural.roads import Roads, build_roads
-from ntt.data.procedural.style import TownStyle
-from ntt.data.scenario import MapData
+from ntt.scenario.procedural.junctions import build_junctions
+from ntt.scenario.procedural.network import RoadNetwork, build_network
+from ntt.scenario.procedural.roads import Roads, build_roads
+from ntt.scenario.procedural.style import TownStyle
+from ntt.scenario.schema import MapData
 from ntt.vocabulary import STRAIGHT
 
 PASSAGES_PER_LANE = 2  # a road lane runs over at most one crossing at each end

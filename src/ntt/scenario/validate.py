@@ -1,8 +1,8 @@
 """The Scenario invariants, checked for every source before samples are built.
 
-:func:`validate_scenario` raises :class:`ntt.data.errors.DataError` (naming the file and the
+:func:`validate_scenario` raises :class:`ntt.scenario.errors.DataError` (naming the file and the
 scene) on anything a sample builder could silently get wrong or could not bound in memory
-(:mod:`ntt.data.bounds`: an ego jump of impossible speed, a drive the map does not cover), and
+(:mod:`ntt.scenario.bounds`: an ego jump of impossible speed, a drive the map does not cover), and
 applies documented fallbacks instead of failing, each recorded in ``Scenario.meta`` (counts
 accumulate, so validating twice changes nothing):
 
@@ -18,7 +18,7 @@ accumulate, so validating twice changes nothing):
 ``meta["route_extended_m"]``
     A route polyline shorter than ``min_route_m`` (the navigation path needs 50 m of route
     ahead; an ego that waits at a junction the whole scene drives less than a meter) is
-    extended **along the lane graph** (:func:`ntt.data.lane_graph.follow_lanes`): from the
+    extended **along the lane graph** (:func:`ntt.scenario.lane_graph.follow_lanes`): from the
     lane the route ends on (its last lane, or the lane nearest its end by position and heading)
     along the straightest successors, so it stays on the lanes; the lanes are appended to
     ``route.lanes`` and the meters added recorded here. Where the graph ends first the route
@@ -35,11 +35,11 @@ from typing import NoReturn
 
 import numpy as np
 
-from ntt.data import bounds
-from ntt.data.errors import DataError
-from ntt.data.lane_graph import LaneGraph, LaneGraphConfig, densify, follow_lanes, match_lanes
-from ntt.data.scenario import Route, Scenario, Tracks
 from ntt.geometry import arc_length, point_to_polyline
+from ntt.scenario import bounds
+from ntt.scenario.errors import DataError
+from ntt.scenario.lane_graph import LaneGraph, LaneGraphConfig, densify, follow_lanes, match_lanes
+from ntt.scenario.schema import Route, Scenario, Tracks
 from ntt.vocabulary import AGENT_CLASSES
 
 log = logging.getLogger(__name__)
@@ -205,7 +205,7 @@ def validate_scenario(
     min_route_m      shorter route polylines are extended along the lane graph towards this (m)
     Raises DataError on: inconsistent shapes, non-finite map / ego / route values, dt <= 0,
     too short a scenario, no lanes, out-of-range indices, a scene outside the bounds of
-    :mod:`ntt.data.bounds`, agents all non-finite, a route that cannot have 2 distinct points.
+    :mod:`ntt.scenario.bounds`, agents all non-finite, a route that cannot have 2 distinct points.
     An ego that waits (never moves) is valid.
     """
     file = file if file is not None else scn.meta.get("file")

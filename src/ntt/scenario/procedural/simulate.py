@@ -33,12 +33,12 @@ from functools import partial
 
 import numpy as np
 
-from ntt.data.procedural.crossings import Passages, Walkers
-from ntt.data.procedural.occupancy import EVENT_SLACK, INF, LaneOccupancy
-from ntt.data.procedural.paths import LaneEntries, PathSet
-from ntt.data.procedural.reservations import Reservations
-from ntt.data.procedural.style import TrafficConfig
-from ntt.data.procedural.town import Town
+from ntt.scenario.procedural.crossings import Passages, Walkers
+from ntt.scenario.procedural.occupancy import EVENT_SLACK, INF, LaneOccupancy
+from ntt.scenario.procedural.paths import LaneEntries, PathSet
+from ntt.scenario.procedural.reservations import Reservations
+from ntt.scenario.procedural.style import TrafficConfig
+from ntt.scenario.procedural.town import Town
 
 LOOKAHEAD_ENTRIES = 4  # lanes ahead searched for a leader
 V0_PREVIEW = 1.0  # the desired speed is read this many seconds ahead (s)

@@ -11,7 +11,7 @@ map
     without polygon is a connector (``lane_is_connector``); such a lane gets the median width of
     the polygon lanes and a drivable polygon made by offsetting its centerline by +-width / 2.
     Elsewhere (no such convention known) no lane is a connector.
-    The lane graph (empty in these files) is inferred from geometry: :mod:`ntt.data.lane_graph`.
+    The lane graph (empty in these files) is inferred from geometry: :mod:`ntt.scenario.lane_graph`.
     ``ROAD_LINE_BROKEN_SINGLE_WHITE`` -> dashed dividers, ``ROAD_LINE_SOLID_SINGLE_YELLOW`` ->
     solid dividers, ``ROAD_LINE_SOLID_SINGLE_WHITE`` (drawn from the drivable-area edge) and
     ``ROAD_EDGE_BOUNDARY`` -> boundaries, ``CROSSWALK`` polygons -> crossings. Other types are
@@ -21,7 +21,7 @@ tracks
     VEHICLE, PEDESTRIAN, CYCLIST -> their class; TRAFFIC_CONE, TRAFFIC_BARRIER -> obstacle; other
     types ignored, counted in ``meta["ignored_tracks"]``. Length / width = median over valid
     steps. Agents never valid are dropped (``meta["agents_without_valid_steps"]``). Non-finite
-    agent values: see :mod:`ntt.data.validate`.
+    agent values: see :mod:`ntt.scenario.validate`.
 ego
     ``tracks[metadata["sdc_id"]]``; must be valid at every step. Its length and width are
     swapped when length < width (nuScenes conversions read 1.73 x 4.08; ``meta
@@ -35,10 +35,10 @@ route
     simplification and meter-level noise are the navigation-path module's job. An ego that
     waits the whole scene (nuScenes has several at junctions) has a route of a few points on
     the lane it stands in; validation extends it along the lane graph
-    (:mod:`ntt.data.validate`, ``meta["route_extended_m"]``).
+    (:mod:`ntt.scenario.validate`, ``meta["route_extended_m"]``).
 bounds
     Before the lane graph and the route are built (both allocate in proportion to the scene's
-    size) the scene is checked against :mod:`ntt.data.bounds`: an ego jump of impossible speed,
+    size) the scene is checked against :mod:`ntt.scenario.bounds`: an ego jump of impossible speed,
     a map of absurd total length or an ego far from every lane is a DataError.
 """
 
@@ -52,13 +52,13 @@ from typing import Any, NoReturn
 
 import numpy as np
 
-from ntt.data import bounds
-from ntt.data.errors import DataError
-from ntt.data.lane_graph import LaneGraph, LaneGraphConfig, densify, infer_lane_graph, match_lanes
-from ntt.data.scenario import EgoTrack, MapData, Route, Scenario, Tracks
-from ntt.data.validate import validate_scenario
 from ntt.frames import SIM_DT, STEPS_PER_KEYFRAME
 from ntt.geometry import arc_length, headings, interpolate_at, point_to_polyline
+from ntt.scenario import bounds
+from ntt.scenario.errors import DataError
+from ntt.scenario.lane_graph import LaneGraph, LaneGraphConfig, densify, infer_lane_graph, match_lanes
+from ntt.scenario.schema import EgoTrack, MapData, Route, Scenario, Tracks
+from ntt.scenario.validate import validate_scenario
 from ntt.vocabulary import CYCLIST, OBSTACLE, PEDESTRIAN, VEHICLE
 
 TRACK_CLASSES = {
@@ -319,7 +319,7 @@ def _route(ego: EgoTrack, mapdata: MapData, cfg: ScenarioNetConfig) -> Route:
 def read_scenarionet(path: str | Path, cfg: ScenarioNetConfig | None = None, **validate_kwargs) -> Scenario:
     """Read one ScenarioNet pickle into a validated Scenario (global frame, dt = 0.1 s).
 
-    ``validate_kwargs`` go to :func:`ntt.data.validate.validate_scenario` (min_duration_s,
+    ``validate_kwargs`` go to :func:`ntt.scenario.validate.validate_scenario` (min_duration_s,
     min_route_m). Raises DataError naming the file and scene on bad input.
     """
     cfg = cfg or ScenarioNetConfig()

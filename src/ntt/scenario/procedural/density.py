@@ -18,9 +18,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ntt.data.scenario import Scenario
 from ntt.frames import BEV_X_RANGE, BEV_Y_RANGE, FUTURE_FRAMES, HISTORY_FRAMES, STEPS_PER_KEYFRAME, to_ego
 from ntt.geometry import arc_length
+from ntt.scenario.schema import Scenario
 from ntt.vocabulary import VEHICLE
 
 

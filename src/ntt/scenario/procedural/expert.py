@@ -20,9 +20,9 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from ntt.data.procedural.style import TownStyle, TrafficConfig
-from ntt.data.procedural.town import Town
 from ntt.geometry import arc_length, interpolate_at
+from ntt.scenario.procedural.style import TownStyle, TrafficConfig
+from ntt.scenario.procedural.town import Town
 from ntt.vocabulary import STRAIGHT
 
 DRIVE_MARGIN = 40.0  # route length beyond the longest possible drive (m)
@@ -38,7 +38,7 @@ class PlanningError(ValueError):
 @dataclass
 class EgoPlan:
     """polyline (R, 2) the whole route path; entries (lane, off, start, end) as in
-    :class:`~ntt.data.procedural.paths.LaneEntries`; lanes the route's lane sequence; s0 (m),
+    :class:`~ntt.scenario.procedural.paths.LaneEntries`; lanes the route's lane sequence; s0 (m),
     v0 (m/s) the initial arc length and speed; v_des (m/s); lane changes: path arc length of
     each blend start, the target lane and its entry offset."""
 

@@ -14,9 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ntt.data.procedural.near_ego import Drive, near_weights
-from ntt.data.procedural.style import TownStyle, TrafficConfig
-from ntt.data.procedural.town import Town
+from ntt.scenario.procedural.near_ego import Drive, near_weights
+from ntt.scenario.procedural.style import TownStyle, TrafficConfig
+from ntt.scenario.procedural.town import Town
 
 PED_SIZE = (0.5, 0.7)  # pedestrian box side (m), uniform
 GATE_CLEARANCE = 0.7  # a pedestrian waits this far before the curb (m)

@@ -19,9 +19,9 @@ from functools import lru_cache
 
 import numpy as np
 
-from ntt.data.procedural.network import RoadNetwork
-from ntt.data.procedural.roads import Roads
 from ntt.frames import wrap_angle
+from ntt.scenario.procedural.network import RoadNetwork
+from ntt.scenario.procedural.roads import Roads
 from ntt.vocabulary import LEFT, RIGHT, STRAIGHT
 
 CONNECTOR_POINTS = 16

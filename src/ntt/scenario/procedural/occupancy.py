@@ -1,7 +1,7 @@
 """Which vehicle occupies which lane, kept up to date by events, and the leader search.
 
 A vehicle i with box [rear, front] (path arc length, m) occupies entry k of its
-:class:`~ntt.data.procedural.paths.LaneEntries` while ``start[k] < front`` and ``rear < end[k]``.
+:class:`~ntt.scenario.procedural.paths.LaneEntries` while ``start[k] < front`` and ``rear < end[k]``.
 Entries are in driving order (starts and ends non-decreasing) and a vehicle only moves forward,
 so the occupied entries are a window ``[lo, hi)`` whose bounds only grow: each vehicle keeps
 the two pointers (and one into its connector entries, its next junction), and the simulation
@@ -21,7 +21,7 @@ from bisect import insort
 
 import numpy as np
 
-from ntt.data.procedural.paths import LaneEntries
+from ntt.scenario.procedural.paths import LaneEntries
 
 INF = float("inf")
 EVENT_SLACK = 1e-6  # advance() is called this much early (m), so rounding cannot delay an event

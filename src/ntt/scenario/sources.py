@@ -1,0 +1,86 @@
+"""From a scenario job to its Scenario: the sources of the scenario layer, and the one place where
+the data config's sections become their dataclasses.
+
+Sources (``SOURCES``)
+    ``procedural``  the embedded world: :func:`ntt.scenario.procedural.generate_scenario` from a
+                    seed, a :class:`~ntt.scenario.procedural.TownStyle` and a ``TrafficConfig``.
+    ``scenarionet`` a ScenarioNet ``.pkl`` file, read by :func:`ntt.scenario.scenarionet.read_scenarionet`.
+
+A yaml section (``conf/data/*.yaml``) holds overrides of a dataclass's defaults
+(:func:`from_overrides`): nested sections map to nested dataclasses, and an unknown key is an error.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from ntt.scenario.procedural import TownStyle, TrafficConfig, generate_scenario
+from ntt.scenario.scenarionet import ScenarioNetConfig, read_scenarionet
+from ntt.scenario.schema import Scenario
+from ntt.scenario.validate import validate_scenario
+
+SOURCES = ("procedural", "scenarionet")
+
+
+@dataclass(frozen=True)
+class ScenarioJob:
+    """One scenario of a split: where it comes from and the seed of its samples' noise."""
+
+    source: str
+    split: str
+    index: int  # scenario index in the split (Sample ``meta[0]``)
+    seed: int  # procedural world seed; also seeds the sample builder (navigation noise)
+    path: str = ""  # scenarionet: the .pkl file
+    style: Any = None  # procedural: TownStyle
+    traffic: Any = None  # procedural: TrafficConfig
+    reader: Any = None  # scenarionet: ScenarioNetConfig
+
+    @property
+    def name(self) -> str:
+        """What a DataError names as the file."""
+        return self.path or f"procedural seed {self.seed}"
+
+
+def make_scenario(job: ScenarioJob) -> Scenario:
+    """The (validated) Scenario of a job. Raises DataError naming the file and scene."""
+    if job.source == "procedural":
+        scn = generate_scenario(job.seed, job.style, job.traffic)
+    else:
+        scn = read_scenarionet(job.path, job.reader)
+    return validate_scenario(scn, file=job.name)  # a no-op copy where the reader validated
+
+
+def town_style(cfg: Mapping, split: str) -> TownStyle:
+    presets = {"default": TownStyle.default, "heldout": TownStyle.heldout}
+    name = cfg["styles"][split]
+    if name not in presets:
+        raise ValueError(f"styles.{split} = {name!r}; expected one of {sorted(presets)}")
+    return presets[name]()
+
+
+def traffic_config(cfg: Mapping) -> TrafficConfig:
+    return from_overrides(TrafficConfig(), cfg.get("traffic") or {}, "traffic")
+
+
+def reader_config(cfg: Mapping) -> ScenarioNetConfig:
+    return from_overrides(ScenarioNetConfig(), cfg.get("reader") or {}, "reader")
+
+
+def from_overrides(default: Any, overrides: Mapping, where: str) -> Any:
+    """A copy of the dataclass instance ``default`` with ``overrides`` applied; a nested
+    mapping overrides a nested dataclass, a list becomes a tuple where the default is one."""
+    fields = {f.name for f in dataclasses.fields(default)}
+    changes = {}
+    for key, value in overrides.items():
+        if key not in fields:
+            raise ValueError(f"unknown key {where}.{key}; expected one of {sorted(fields)}")
+        current = getattr(default, key)
+        if dataclasses.is_dataclass(current) and isinstance(value, Mapping):
+            value = from_overrides(current, value, f"{where}.{key}")
+        elif isinstance(current, tuple) and isinstance(value, list):
+            value = tuple(value)
+        changes[key] = value
+    return dataclasses.replace(default, **changes)
