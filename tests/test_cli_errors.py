@@ -81,6 +81,6 @@ def test_multirun_reports_every_failed_job_keeps_its_log_and_marks_it(data_root,
         assert "navigation path length mismatch" in job_log and "Traceback" in job_log
     rows = list(csv.DictReader((sweep / "results.csv").open()))
     assert [r["status"] for r in rows] == ["ok", "failed", "failed"]
-    assert rows[0]["val/l2_avg"] and not rows[0]["error"]
+    assert rows[0]["val/all/l2_stp3_avg"] and not rows[0]["error"]
     assert all("navigation path length mismatch" in r["error"] for r in rows[1:])
     assert "failed" in (sweep / "results.md").read_text()
