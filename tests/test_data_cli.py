@@ -9,12 +9,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from real_scenes import REAL_DIR
 
 from ntt.data.dataset import ShardDataset, collate_samples
-from ntt.paths import REPO_ROOT
 
 BIN = Path(sys.executable).parent
-SHARED = REPO_ROOT.parent / "shared" / "data" / "scenarionet_nuscenes_mini"
 TINY = ["data.num_train=2", "data.num_val=2", "data.num_test=2", "data.workers=1", "progress=false"]
 
 
@@ -60,7 +59,7 @@ def test_ntt_data_builds_reuses_and_rebuilds_only_the_changed_split(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(not SHARED.is_dir(), reason=f"the ScenarioNet scenes are not at {SHARED}")
+@pytest.mark.skipif(not REAL_DIR.is_dir(), reason=f"the ScenarioNet scenes are not at {REAL_DIR}")
 def test_ntt_data_converts_scenarionet_scenes(tmp_path):
     out = run("ntt-data", tmp_path, "data=scenarionet", "split=test", "data.splits.test=[scene-0103.pkl]")
     folder = Path(out.stdout.strip().splitlines()[-1])

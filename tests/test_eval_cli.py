@@ -5,19 +5,17 @@ and user mistakes ending in one line naming the file, exit status 1, no tracebac
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+from real_scenes import REAL_DIR
 
 from ntt.cli import eval as eval_cli
 from ntt.cli import viz as viz_cli
 
 EVAL = str(Path(sys.executable).with_name("ntt-eval"))
-REAL = Path(os.environ.get("NTT_SHARED_DATA", Path(__file__).resolve().parents[1] / ".." / "shared" / "data"))
-REAL_DIR = REAL / "scenarionet_nuscenes_mini"
 TINY_PROCEDURAL = [
     "data.num_train=1",
     "data.num_val=1",

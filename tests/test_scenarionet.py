@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from real_scenes import REAL_DIR, REAL_SCENES
 
 from ntt.geometry import arc_length, interpolate_at, point_to_polyline
 from ntt.sample.builder import build_samples
@@ -22,13 +23,6 @@ from ntt.scenario.errors import DataError
 from ntt.scenario.scenarionet import read_scenarionet
 from ntt.scenario.validate import validate_scenario
 from ntt.vocabulary import CYCLIST, OBSTACLE, PEDESTRIAN, VEHICLE
-
-SHARED = Path(
-    os.environ.get("NTT_SHARED_DATA", Path(__file__).resolve().parents[1] / ".." / "shared" / "data")
-)
-REAL_DIR = SHARED / "scenarionet_nuscenes_mini"
-REAL_SCENES = ["scene-0061.pkl", "scene-0103.pkl"]
-
 
 # ---------------------------------------------------------------- a tiny scene from scratch
 
