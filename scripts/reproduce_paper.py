@@ -409,8 +409,11 @@ def write_tables(out: Path, runs, preset: str, ego_status: str, seeds) -> None:
         f"# Results ({preset} preset, stage-2 seeds {list(seeds)}, ego status {ego_status.upper()}"
         f"{' (LEAK)' if ego_status == 'on' else ''})\n\n",
         "Mean ± sample std over seeds. L2: `stp3` = average up to t (ST-P3 / VAD), `uniad` (L2@t) = at t. "
-        "Collision `vad`: VAD's 0.5 m occupancy grid, ego box shifted 0.5 m forward, not rotated; "
-        "`box`: exact oriented boxes with the plan's heading. Both exclude steps where the GT collides. "
+        "Collision `vad`: VAD's `plan_obj_box_col` exactly (0.5 m occupancy grid of vehicles, "
+        "pedestrians and cyclists drawn by OpenCV 4.7's fillPoly rule, ego footprint shifted 0.5 m "
+        "forward, not rotated; a step where the GT collides scores 0 and stays in the mean); "
+        "`box`: exact oriented boxes with the plan's heading (from motion above 0.5 m per step), "
+        "over the steps where the GT does not collide. "
         "Definitions: src/ntt/metrics/ and docs/metrics.md.\n",
     ]
     for dataset, per in runs.items():
