@@ -3,9 +3,11 @@
 #   ntt-viz ckpt_path=logs/train/quickstart_seed0/checkpoints/last.ckpt
 #   ntt-viz ckpt_path=A.ckpt compare_ckpt=B.ckpt split=val num_samples=4
 #   ntt-viz ckpt_path=A.ckpt compare_planner=const_vel     # the same checkpoint, another planner
+#   ntt-viz ckpt_path=... data=scenarionet data.dir=<pkl folder>   # another data set (conf/data group)
 defaults:                       # composition order (later entries override earlier ones)
   - paths: default              # where logs live (conf/paths)
   - hydra: default              # run directory layout (conf/hydra)
+  - data: null                  # null: the first checkpoint's data config; data=<conf/data name> replaces it
   - _self_
 
 task_name: viz                  # first level of the run directory

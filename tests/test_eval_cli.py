@@ -66,6 +66,18 @@ def test_the_real_scenarionet_scenes_by_data_group(e2e_ckpt, monkeypatch, capsys
     assert _samples(out) == 8
 
 
+@pytest.mark.skipif(not REAL_DIR.is_dir(), reason=f"no ScenarioNet scenes in {REAL_DIR}")
+def test_ntt_viz_draws_the_real_scenes_by_data_group(e2e_ckpt, monkeypatch, capsys, tmp_path):
+    data_dir, out = tmp_path / "data", tmp_path / "viz"
+    args = [f"ckpt_path={e2e_ckpt}", "compare_planner=const_vel", "data=scenarionet", f"data.dir={REAL_DIR}"]
+    args += ["data.workers=1", "+overrides.data.batch_size=4", "+overrides.data.num_workers=0"]
+    args += [f"paths.data_dir={data_dir}", f"out_dir={out}", "max_batches=1", "num_samples=1", "worst_k=1"]
+    assert _main(viz_cli, "ntt-viz", monkeypatch, capsys, tmp_path, *args) is None
+    assert [p.name.split("-")[0] for p in data_dir.iterdir()] == ["scenarionet"]  # not the checkpoint's data
+    scored = (out / "scores.csv").read_text().splitlines()
+    assert len(scored) == 1 + 4 and len(list(out.glob("sample_*.png"))) == 1  # header + one batch of 4
+
+
 def test_a_file_that_is_not_a_checkpoint_ends_in_one_line(monkeypatch, capsys, tmp_path):
     bad = tmp_path / "notes.ckpt"
     bad.write_text("hello world\n")  # torch.load raises a KeyError on this one

@@ -3,8 +3,10 @@
     ntt-viz ckpt_path=logs/train/quickstart_seed0/checkpoints/last.ckpt
     ntt-viz ckpt_path=A.ckpt compare_ckpt=B.ckpt split=val num_samples=4
     ntt-viz ckpt_path=A.ckpt compare_planner=const_vel
+    ntt-viz ckpt_path=... data=scenarionet data.dir=/path/to/pkls
 
-The checkpoint (and its saved config) gives the model and the data (:func:`load_module`). One
+The checkpoint (and its saved config) gives the model and the data (:func:`load_module`); a data
+group (``data=<conf/data name>``, as in ntt-eval) draws another data set with both models. One
 pass over the split scores every sample (:mod:`ntt.viz.selection`: L2 avg up to 3 s, collision);
 the few pictured samples are then re-collated and re-run. Written to ``out_dir``
 (``logs/viz/<name>_seed<seed>``): ``sample_<idx>.png`` (the first ``num_samples``, turning ones
@@ -84,14 +86,15 @@ def visualize(cfg: DictConfig) -> list[Path]:
     device = pick_device(str(cfg.device))
     overrides = OmegaConf.to_container(cfg.overrides, resolve=True)
     allow = bool(cfg.allow_untrained_planner)
+    data = OmegaConf.to_container(cfg.data, resolve=True) if cfg.get("data") is not None else None
     module, run_cfg = load_module(
-        cfg.ckpt_path, planner=cfg.planner, overrides=overrides, allow_untrained_planner=allow
+        cfg.ckpt_path, planner=cfg.planner, overrides=overrides, allow_untrained_planner=allow, data=data
     )
     models = [(model_name(run_cfg, cfg.ckpt_path, cfg.planner), module.to(device))]
     if cfg.compare_ckpt is not None or cfg.compare_planner is not None:
         ckpt_b = cfg.compare_ckpt or cfg.ckpt_path
         module_b, cfg_b = load_module(
-            ckpt_b, planner=cfg.compare_planner, overrides=overrides, allow_untrained_planner=allow
+            ckpt_b, planner=cfg.compare_planner, overrides=overrides, allow_untrained_planner=allow, data=data
         )
         models.append((model_name(cfg_b, ckpt_b, cfg.compare_planner), module_b.to(device)))
     if cfg.names is not None:
