@@ -1,4 +1,4 @@
-# ntt-eval: evaluate a checkpoint with the full evaluation suite (ntt.evaluation.suite.EvalSuite).
+# ntt-eval: evaluate a checkpoint with the full evaluation suite (ntt.metrics.suite.EvalSuite).
 #   ntt-eval ckpt_path=logs/train/quickstart_seed0/checkpoints/last.ckpt
 #   ntt-eval ckpt_path=<perception ckpt> planner=nav_follow        # a rule-based planner on its perception
 #   ntt-eval ckpt_path=... perturbation.lateral_m=5                 # a wrong navigation path at test time

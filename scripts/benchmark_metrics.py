@@ -30,13 +30,13 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 from fake_batch import fake_batch  # noqa: E402
 
-from ntt.evaluation.suite import EvalSuite  # noqa: E402
 from ntt.metrics.detection_ap import DetectionAP  # noqa: E402
 from ntt.metrics.heading import HeadingError  # noqa: E402
 from ntt.metrics.map_ap import MapAP  # noqa: E402
 from ntt.metrics.motion import MotionMetrics  # noqa: E402
 from ntt.metrics.offroad import OffRoad  # noqa: E402
 from ntt.metrics.planning import PlanCollision, PlanL2  # noqa: E402
+from ntt.metrics.suite import EvalSuite  # noqa: E402
 from ntt.metrics.target import TargetError  # noqa: E402
 
 CONF = ROOT / "conf" / "model"

@@ -23,7 +23,7 @@ import torch
 from ntt.data.dataset import raster_to_float
 from ntt.evaluation.loading import load_module
 from ntt.evaluation.runner import MODEL, evaluate
-from ntt.evaluation.suite import EvalSuite
+from ntt.metrics.suite import EvalSuite
 from ntt.model.planner.base import gather_points
 from ntt.model.planner.candidates import nearest_candidate
 from ntt.paths import REPO_ROOT

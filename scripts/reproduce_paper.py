@@ -39,7 +39,6 @@ from hydra import compose, initialize_config_dir
 from ntt.evaluation.loading import load_module
 from ntt.evaluation.robustness import METRICS, perturbation_grid, plot_robustness, robustness_table
 from ntt.evaluation.runner import MODEL, evaluate, evaluate_perturbations
-from ntt.evaluation.suite import EvalSuite
 from ntt.evaluation.tables import (
     Column,
     horizon_columns,
@@ -48,6 +47,7 @@ from ntt.evaluation.tables import (
     subset_table,
     write_long_csv,
 )
+from ntt.metrics.suite import EvalSuite
 from ntt.paths import REPO_ROOT, conf_dir
 
 PRESETS = {  # preset -> budget config (conf/budget) and seeds

@@ -12,8 +12,8 @@ from hydra import compose, initialize_config_dir
 from hydra.errors import HydraException
 from omegaconf import OmegaConf
 
-from ntt.evaluation.suite import EvalSuite
 from ntt.lit.config import check_config, conf_dir, plain
+from ntt.metrics.suite import EvalSuite
 from ntt.vocabulary import EGO_LENGTH, EGO_WIDTH
 
 CONF = conf_dir()

@@ -12,8 +12,8 @@ from tiny_run import compose_train
 
 from ntt.evaluation.nav_perturb import NavPerturbation
 from ntt.evaluation.runner import MODEL, evaluate, evaluate_perturbations
-from ntt.evaluation.suite import EvalSuite
 from ntt.lit.module import NTTLitModule
+from ntt.metrics.suite import EvalSuite
 
 
 @pytest.fixture(scope="module")

@@ -9,7 +9,6 @@ import torch
 from fake_batch import fake_batch
 from torchmetrics import Metric
 
-from ntt.evaluation.suite import EvalSuite
 from ntt.metrics.detection_ap import DetectionAP
 from ntt.metrics.heading import HeadingError
 from ntt.metrics.map_ap import MapAP
@@ -17,6 +16,7 @@ from ntt.metrics.motion import MotionMetrics
 from ntt.metrics.offroad import OffRoad
 from ntt.metrics.planning import PlanCollision, PlanL2
 from ntt.metrics.subsets import SUBSETS, subset_masks
+from ntt.metrics.suite import EvalSuite
 from ntt.metrics.target import TargetError
 
 B, Q = 12, 8

@@ -1,4 +1,4 @@
-# The full evaluation suite (ntt.evaluation.suite.EvalSuite): every metric on every subset. ntt-eval's
+# The full evaluation suite (ntt.metrics.suite.EvalSuite): every metric on every subset. ntt-eval's
 # default (conf/eval.yaml); the smaller suite of training validation / test builds on it (suite/val.yaml).
 ego_length: 4.084               # ego box length (m, nuScenes ego; ntt.vocabulary.EGO_LENGTH)
 ego_width: 1.85                 # ego box width (m, nuScenes ego; ntt.vocabulary.EGO_WIDTH)

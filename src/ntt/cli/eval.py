@@ -9,7 +9,7 @@ the model and the data; the weights load strictly (``planner=`` swaps in another
 planner the checkpoint did not train is refused: see :mod:`ntt.evaluation.loading`). Choosing a
 data group (``data=<conf/data name>``, then its keys as ``data.<key>=``) evaluates on that data
 set instead of the checkpoint's; ``batch_size`` / ``num_workers`` override either. The loop
-is :func:`ntt.evaluation.runner.evaluate`: every metric of :class:`~ntt.evaluation.suite.EvalSuite`
+is :func:`ntt.evaluation.runner.evaluate`: every metric of :class:`~ntt.metrics.suite.EvalSuite`
 on every subset, for the model and for the constant-velocity reference on the same samples.
 Written to this run's directory (``logs/eval/<name>_seed<seed>``): ``metrics.json`` (every value),
 ``metrics.md`` (main metrics per subset), ``comparison.md`` (model vs const_vel) and one row of
@@ -32,9 +32,9 @@ from ntt.evaluation.loading import load_module
 from ntt.evaluation.nav_perturb import NavPerturbation
 from ntt.evaluation.runner import MODEL
 from ntt.evaluation.runner import evaluate as run_suite
-from ntt.evaluation.suite import EvalSuite
 from ntt.evaluation.tables import Column, horizon_columns, markdown_table
 from ntt.lit.logging import append_results
+from ntt.metrics.suite import EvalSuite
 
 log = logging.getLogger(__name__)
 SPLITS = ("val", "test")

@@ -1,10 +1,7 @@
-"""Evaluation: the metric suite, the evaluation loop and checkpoint loading.
+"""Evaluation: the evaluation loop and checkpoint loading, over the metric suite of
+:mod:`ntt.metrics.suite`.
 
-Submodules: ``suite`` (:class:`EvalSuite`), ``runner`` (the loop), ``loading`` (checkpoints),
-``nav_perturb`` / ``robustness`` (navigation-path perturbations), ``tables`` (result tables).
-Only the light :class:`EvalSuite` is imported here: ``loading`` pulls in the Lightning module.
+Submodules: ``runner`` (the loop), ``loading`` (checkpoints), ``nav_perturb`` / ``robustness``
+(navigation-path perturbations), ``tables`` (result tables). Nothing is imported here: ``loading``
+pulls in the Lightning module.
 """
-
-from ntt.evaluation.suite import EvalSuite
-
-__all__ = ["EvalSuite"]

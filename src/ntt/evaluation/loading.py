@@ -147,8 +147,8 @@ def load_module(
         return module.eval(), cfg
     own = module.state_dict()
     kept = {k: v for k, v in state.items() if not k.startswith(PLANNER_PREFIX)}
-    same = {k: v for k, v in state.items() if k in own and own[k].shape == v.shape}
-    kept.update({k: v for k, v in same.items() if k.startswith(PLANNER_PREFIX)})
+    planner_state = {k: v for k, v in state.items() if k.startswith(PLANNER_PREFIX) and k in own}
+    kept.update({k: v for k, v in planner_state.items() if own[k].shape == v.shape})
     missing = [k for k in own if k not in kept]
     if any(not k.startswith(PLANNER_PREFIX) for k in missing):
         raise CheckpointError(f"{ckpt_path}: checkpoint lacks non-planner weights {missing[:5]}")

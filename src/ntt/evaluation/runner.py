@@ -24,7 +24,7 @@ from torch import Tensor, nn
 
 from ntt.data.dataset import raster_to_float
 from ntt.evaluation.nav_perturb import NavPerturbation, perturb_nav_path
-from ntt.evaluation.suite import EvalSuite
+from ntt.metrics.suite import EvalSuite
 from ntt.model.ntt_model import NTTModel
 from ntt.planning import CONST_VEL, REFERENCE_PLANS
 

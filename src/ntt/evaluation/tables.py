@@ -1,6 +1,6 @@
 """Results tables: metrics of several runs (seeds) per planner -> mean +- std Markdown tables.
 
-A run's metrics are a flat dict ``<subset>/<metric> -> float`` (:class:`~ntt.evaluation.suite.EvalSuite`
+A run's metrics are a flat dict ``<subset>/<metric> -> float`` (:class:`~ntt.metrics.suite.EvalSuite`
 keys). Over the seeds of a planner every cell is ``mean ± std`` with the **sample** standard
 deviation (ddof = 1); a planner with a single run (the rule-based ones, which have no seed) shows
 the value alone. NaN values (nothing counted, e.g. target metrics of a planner without a target)

@@ -3,7 +3,7 @@
 One module, two stages: the stage config sets the loss-group weights and whether the planner runs
 (``run_planner``; False in the perception stage, so the planner's parameters get no gradient).
 Validation / test compute the objective (``<split>/loss``) and, when the planner runs, an
-:class:`~ntt.evaluation.suite.EvalSuite` (the one metric path of ``ntt-eval``, here in the smaller
+:class:`~ntt.metrics.suite.EvalSuite` (the one metric path of ``ntt-eval``, here in the smaller
 configuration of ``conf/suite/val.yaml``: by default planning metrics on the subsets ``all`` and
 ``turning``; **the turning flag is derived from the GT future: a LEAK used only to select the
 Table 3 subset**, never as a model input), logged as ``<split>/<subset>/<metric>``, e.g.
@@ -23,10 +23,10 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from torch import Tensor, nn
 
-from ntt.evaluation.suite import EvalSuite
 from ntt.lit.config import plain
 from ntt.lit.objective import Objective
 from ntt.lit.optim import OptimConfig, build_optimizer
+from ntt.metrics.suite import EvalSuite
 from ntt.planning import REFERENCE_PLANS
 
 EVAL_SPLITS = ("val", "test")
@@ -65,7 +65,7 @@ class NTTLitModule(pl.LightningModule):
         objective: the weighted loss groups (:class:`~ntt.lit.objective.Objective`).
         optim: AdamW + warm-up + cosine settings.
         run_planner: run the planner (False in the perception stage).
-        suite: :class:`~ntt.evaluation.suite.EvalSuite` kwargs of the validation / test metrics
+        suite: :class:`~ntt.metrics.suite.EvalSuite` kwargs of the validation / test metrics
             (``conf/suite``; None: the EvalSuite defaults).
         nav_points: m the model is configured for; a batch whose ``nav_path`` is not (B, m + 1, 2)
             stops with a ValueError (None: unchecked).

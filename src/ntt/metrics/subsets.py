@@ -4,7 +4,7 @@
 :mod:`ntt.sample.labels`); here they only SELECT samples for evaluation, never feed a model.
 
 :class:`SubsetMetric` is the base of the metrics that match once per batch and keep their states
-per subset (MapAP, DetectionAP, MotionMetrics), so :class:`~ntt.evaluation.suite.EvalSuite` holds
+per subset (MapAP, DetectionAP, MotionMetrics), so :class:`~ntt.metrics.suite.EvalSuite` holds
 one of each for all its subsets.
 """
 

@@ -43,6 +43,7 @@ from ntt.sample.polylines import (
     clip_runs,
     gather_ranges,
     inside_box,
+    polyline_distances,
     resample_max_spacing_rows,
     resample_rows,
     to_ego_rows,
@@ -179,19 +180,6 @@ def _chained_paths(
     return idx, range_offsets[first]
 
 
-def _distance(a: np.ndarray, others: np.ndarray) -> np.ndarray:
-    """(K,) distance between polyline a (N, 2) and each of others (K, N, 2): the farthest any
-    point of one lies from the other polyline (symmetric Hausdorff distance over the points)."""
-
-    def to_polylines(p: np.ndarray, q: np.ndarray) -> np.ndarray:  # p (K, N, 2) points, q (K, N, 2) lines
-        s0, d = q[:, None, :-1], np.diff(q, axis=1)[:, None]
-        t = np.clip(((p[:, :, None] - s0) * d).sum(-1) / np.maximum((d**2).sum(-1), 1e-12), 0.0, 1.0)
-        return np.linalg.norm(s0 + t[..., None] * d - p[:, :, None], axis=-1).min(-1).max(-1)
-
-    a = np.broadcast_to(a, others.shape)
-    return np.maximum(to_polylines(a, others), to_polylines(others, a))
-
-
 def map_elements(
     index: MapIndex, origin: np.ndarray, yaw: float, box: Box, cfg: MapElementConfig
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -262,7 +250,7 @@ def map_elements_frames(
         for k in range(cl_at[f], cl_at[f + 1]):
             if len(kept) >= cfg.max_centerlines:
                 break
-            if not kept or _distance(resampled[k], resampled[kept]).min() >= cfg.centerline_merge_m:
+            if not kept or polyline_distances(resampled[k], resampled[kept]).min() >= cfg.centerline_merge_m:
                 kept.append(k)  # else a (near-)duplicate of a kept one: one run reached twice, twin lanes
         chosen = np.asarray((chosen + kept)[: cfg.max_elements], dtype=np.int64)
         out.append((resampled.take(chosen, axis=0).astype(np.float32), piece_class.take(chosen)))

@@ -155,3 +155,16 @@ def clip_polyline(poly: np.ndarray, box: Box) -> list[tuple[np.ndarray, int, int
     """In-range runs of one polyline (N, 2): (piece (K, 2), first index, end index) per run."""
     pts, offs, _, a, b = clip_runs(np.asarray(poly, dtype=np.float64), np.array([0, len(poly)]), box)
     return [(pts[offs[r] : offs[r + 1]], int(a[r]), int(b[r])) for r in range(len(a))]
+
+
+def polyline_distances(a: np.ndarray, others: np.ndarray) -> np.ndarray:
+    """(K,) distance between polyline a (N, 2) and each of others (K, N, 2): the farthest any
+    point of one lies from the other polyline (symmetric Hausdorff distance over the points)."""
+
+    def to_polylines(p: np.ndarray, q: np.ndarray) -> np.ndarray:  # p (K, N, 2) points, q (K, N, 2) lines
+        s0, d = q[:, None, :-1], np.diff(q, axis=1)[:, None]
+        t = np.clip(((p[:, :, None] - s0) * d).sum(-1) / np.maximum((d**2).sum(-1), 1e-12), 0.0, 1.0)
+        return np.linalg.norm(s0 + t[..., None] * d - p[:, :, None], axis=-1).min(-1).max(-1)
+
+    a = np.broadcast_to(a, others.shape)
+    return np.maximum(to_polylines(a, others), to_polylines(others, a))

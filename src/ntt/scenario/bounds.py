@@ -26,6 +26,7 @@ from typing import NoReturn
 
 import numpy as np
 
+from ntt.geometry import arc_length
 from ntt.scenario.lane_graph import densify
 
 MAX_EGO_SPEED_MPS = 70.0  # 252 km/h
@@ -39,7 +40,7 @@ Fail = Callable[[str], NoReturn]  # raises a DataError naming the file and scene
 
 
 def _lengths(polys: Sequence[np.ndarray]) -> float:
-    return float(sum(np.linalg.norm(np.diff(np.asarray(p, np.float64), axis=0), axis=1).sum() for p in polys))
+    return float(sum(arc_length(np.asarray(p, np.float64))[-1] for p in polys))
 
 
 def check_ego_motion(xy: np.ndarray, dt: float, fail: Fail) -> None:

@@ -47,10 +47,8 @@ class ScenarioJob:
 def make_scenario(job: ScenarioJob) -> Scenario:
     """The (validated) Scenario of a job. Raises DataError naming the file and scene."""
     if job.source == "procedural":
-        scn = generate_scenario(job.seed, job.style, job.traffic)
-    else:
-        scn = read_scenarionet(job.path, job.reader)
-    return validate_scenario(scn, file=job.name)  # a no-op copy where the reader validated
+        return validate_scenario(generate_scenario(job.seed, job.style, job.traffic), file=job.name)
+    return read_scenarionet(job.path, job.reader)  # validated by the reader, naming the same file
 
 
 def town_style(cfg: Mapping, split: str) -> TownStyle:
