@@ -286,3 +286,37 @@ def test_losses_on_model_outputs_backpropagate():
     assert torch.isfinite(total)
     total.backward()
     assert model.encoder.stem[0].weight.grad.abs().sum() > 0
+
+
+def test_deep_supervision_matches_each_layer_anew():
+    """An earlier layer predicting the same elements with its queries permuted costs nothing
+    (matched on its own), and a perturbed earlier layer costs what it would cost as the last one."""
+    outputs, batch = map_case()
+    perm = torch.tensor([4, 0, 3, 1, 2])
+    noisy = outputs["map_points"] + 0.5 * torch.randn_like(outputs["map_points"])
+    outputs["map_aux_logits"] = torch.stack([outputs["map_logits"][:, perm], outputs["map_logits"]], dim=1)
+    outputs["map_aux_points"] = torch.stack([outputs["map_points"][:, perm], noisy], dim=1)
+    loss = MapDetectionLoss()
+    terms = loss(outputs, batch)
+    alone = loss({"map_logits": outputs["map_logits"], "map_points": noisy}, batch)
+    assert terms["map_pts"].item() == pytest.approx(0.0, abs=1e-6)
+    assert terms["map_pts_aux"].item() == pytest.approx(alone["map_pts"].item(), rel=1e-6)
+    assert terms["map_cls_aux"].item() == pytest.approx(alone["map_cls"].item(), abs=1e-6)
+    assert alone["map_pts"].item() > 0.01
+
+
+def test_agent_deep_supervision_matches_each_layer_anew():
+    outputs, batch = agent_case()
+    perm = torch.tensor([3, 4, 0, 1, 2])
+    noisy_box = outputs["agent_box"].clone()
+    noisy_box[..., :2] += 0.8
+    for key, last in (("logits", outputs["agent_logits"]), ("box", noisy_box), ("vel", outputs["agent_vel"])):
+        first = {"logits": outputs["agent_logits"], "box": outputs["agent_box"], "vel": outputs["agent_vel"]}[key]
+        outputs[f"agent_aux_{key}"] = torch.stack([first[:, perm], last], dim=1)
+    terms = AgentDetectionLoss()(outputs, batch)
+    alone = AgentDetectionLoss()(
+        {"agent_logits": outputs["agent_logits"], "agent_box": noisy_box, "agent_vel": outputs["agent_vel"]}, batch
+    )
+    assert terms["agent_box"].item() == pytest.approx(0.0, abs=1e-4)
+    assert terms["agent_box_aux"].item() == pytest.approx(alone["agent_box"].item(), rel=1e-5)
+    assert alone["agent_box"].item() > 0.1

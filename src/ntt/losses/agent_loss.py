@@ -55,20 +55,38 @@ class AgentDetectionLoss(LossTerm):
         if logits.shape[-1] != self.num_classes + 1:
             raise ValueError(f"agent_logits has {logits.shape[-1]} classes, expected {self.num_classes} + 1")
         assign = agent_assignment(outputs, batch, self.matcher)
-        num_matched = max(int((assign >= 0).sum()), 1)
+        terms = dict(
+            zip(
+                ("agent_cls", "agent_box", "agent_vel"),
+                self.layer_loss(logits, outputs["agent_box"], outputs["agent_vel"], assign, batch),
+                strict=True,
+            )
+        )
+        if "agent_aux_logits" in outputs:  # deep supervision: each earlier decoder layer, matched anew
+            aux = []
+            for logits, box, vel in zip(
+                *(outputs[f"agent_aux_{k}"].unbind(1) for k in ("logits", "box", "vel")), strict=True
+            ):
+                layer_assign = self.matcher({"agent_logits": logits, "agent_box": box}, batch)
+                aux.append(self.layer_loss(logits, box, vel, layer_assign, batch))
+            for i, name in enumerate(("agent_cls_aux", "agent_box_aux", "agent_vel_aux")):
+                terms[name] = sum(a[i] for a in aux)
+        return terms
 
+    def layer_loss(
+        self, logits: Tensor, box: Tensor, vel: Tensor, assign: Tensor, batch: dict[str, Tensor]
+    ) -> tuple[Tensor, Tensor, Tensor]:
+        """Weighted (classification, box, velocity) losses of one layer's logits (B, Q, C + 1),
+        boxes (B, Q, 5) and velocities (B, Q, 2) under the assignment ``assign`` (B, Q)."""
+        num_matched = max(int((assign >= 0).sum()), 1)
         target = class_targets(assign, batch["agent_class"], self.num_classes)
         weight = no_object_weights(self.num_classes, self.no_object_weight, logits.device)
         cls_loss = softmax_focal_loss(logits, target, self.gamma, weight).sum() / num_matched
 
         bq, gt_box = gather_matched(batch["agent_box"], assign)
         _, gt_vel = gather_matched(batch["agent_vel"], assign)
-        pred_box = box_features(outputs["agent_box"][bq[:, 0], bq[:, 1]])
-        pred_vel = outputs["agent_vel"][bq[:, 0], bq[:, 1]]
+        pred_box = box_features(box[bq[:, 0], bq[:, 1]])
+        pred_vel = vel[bq[:, 0], bq[:, 1]]
         box_loss = (pred_box - box_features(gt_box.to(pred_box))).abs().sum() / num_matched
         vel_loss = (pred_vel - gt_vel.to(pred_vel)).abs().sum() / num_matched
-        return {
-            "agent_cls": self.cls_weight * cls_loss,
-            "agent_box": self.box_weight * box_loss,
-            "agent_vel": self.vel_weight * vel_loss,
-        }
+        return self.cls_weight * cls_loss, self.box_weight * box_loss, self.vel_weight * vel_loss

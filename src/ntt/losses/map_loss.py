@@ -102,7 +102,23 @@ class MapDetectionLoss(LossTerm):
         ]
 
     def forward(self, outputs: dict[str, Tensor], batch: dict[str, Tensor]) -> dict[str, Tensor]:
-        logits, pred = outputs["map_logits"], self.bev_box.normalize(outputs["map_points"])
+        cls_loss, pts_loss = self.layer_loss(outputs["map_logits"], outputs["map_points"], batch)
+        terms = {"map_cls": self.cls_weight * cls_loss, "map_pts": self.pts_weight * pts_loss}
+        if "map_aux_logits" in outputs:  # deep supervision: each earlier decoder layer, matched anew
+            aux = [
+                self.layer_loss(logits, points, batch)
+                for logits, points in zip(
+                    outputs["map_aux_logits"].unbind(1), outputs["map_aux_points"].unbind(1), strict=True
+                )
+            ]
+            terms["map_cls_aux"] = self.cls_weight * sum(c for c, _ in aux)
+            terms["map_pts_aux"] = self.pts_weight * sum(p for _, p in aux)
+        return terms
+
+    def layer_loss(self, logits: Tensor, points: Tensor, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor]:
+        """Unweighted (classification, point) losses of one layer's ``map_logits`` (B, Q, C + 1) and
+        ``map_points`` (B, Q, P, 2) m, each with its own Hungarian matching."""
+        pred = self.bev_box.normalize(points)
         gt_pts, gt_cls, gt_mask = batch["map_points"], batch["map_class"], batch["map_mask"]
         if pred.shape[-2] != gt_pts.shape[-2]:
             raise ValueError(f"predicted {pred.shape[-2]} points per element, GT has {gt_pts.shape[-2]}")
@@ -135,4 +151,4 @@ class MapDetectionLoss(LossTerm):
             k = idx[:, 0]
             pts_loss = pts_loss + min_order_l1(pred[b[k], q[k]][:, None], gt_norm[b[k], g[k]], orders).sum()
         pts_loss = pts_loss / num_matched
-        return {"map_cls": self.cls_weight * cls_loss, "map_pts": self.pts_weight * pts_loss}
+        return cls_loss, pts_loss

@@ -133,33 +133,6 @@ class FeedForward(nn.Module):
         return self.norm(x + self.dropout(self.net(x)))
 
 
-class DecoderLayer(nn.Module):
-    """Transformer decoder layer: self-attention, cross-attention to a memory, FFN (DETR order).
-
-    forward(query (B, Q, D), memory (B, N, D), query_pos (B, Q, D) | None, memory_pos (B, N, D) | None,
-    memory_mask (B, N) bool True=valid | None, query_mask (B, Q) bool | None) -> (B, Q, D).
-    """
-
-    def __init__(self, dim: int, num_heads: int, ffn_dim: int, dropout: float = 0.0):
-        super().__init__()
-        self.self_attn = SelfAttention(dim, num_heads, dropout)
-        self.cross_attn = CrossAttention(dim, num_heads, dropout)
-        self.ffn = FeedForward(dim, ffn_dim, dropout)
-
-    def forward(
-        self,
-        query: Tensor,
-        memory: Tensor,
-        query_pos: Tensor | None = None,
-        memory_pos: Tensor | None = None,
-        memory_mask: Tensor | None = None,
-        query_mask: Tensor | None = None,
-    ) -> Tensor:
-        x = self.self_attn(query, query_mask, query_pos)
-        x = self.cross_attn(x, memory, memory_mask, query_pos, memory_pos)
-        return self.ffn(x)
-
-
 def inverse_sigmoid(x: Tensor, eps: float = 1e-5) -> Tensor:
     """logit(x) with x clamped to [eps, 1 - eps]; the inverse of torch.sigmoid."""
     x = x.clamp(eps, 1.0 - eps)
@@ -191,7 +164,6 @@ __all__ = [
     "CrossAttention",
     "SelfAttention",
     "FeedForward",
-    "DecoderLayer",
     "sine_embedding",
     "inverse_sigmoid",
     "BEVBox",

@@ -23,13 +23,14 @@ last layer. Class logits come from the instance features
 
 from __future__ import annotations
 
+import torch
 from torch import Tensor, nn
 
 from ntt.frames import BEV_X_RANGE, BEV_Y_RANGE
+from ntt.model.bev_attention import BEVCrossAttention
 from ntt.model.layers import (
     MLP,
     BEVBox,
-    CrossAttention,
     FeedForward,
     SelfAttention,
     inverse_sigmoid,
@@ -41,19 +42,28 @@ from ntt.vocabulary import MAP_CLASSES
 class MapDecoderLayer(nn.Module):
     """One decoder layer over point queries (B, Q, P, D); see the module docstring."""
 
-    def __init__(self, dim: int, num_heads: int, ffn_dim: int, dropout: float = 0.0):
+    def __init__(
+        self,
+        dim: int,
+        num_heads: int,
+        ffn_dim: int,
+        dropout: float = 0.0,
+        cross_attention: str = "global",
+        num_sample_points: int = 4,
+    ):
         super().__init__()
         self.inter = SelfAttention(dim, num_heads, dropout)
         self.intra = SelfAttention(dim, num_heads, dropout)
-        self.cross = CrossAttention(dim, num_heads, dropout)
+        self.cross = BEVCrossAttention(dim, num_heads, cross_attention, num_sample_points, dropout)
         self.ffn = FeedForward(dim, ffn_dim, dropout)
 
-    def forward(self, x: Tensor, pos: Tensor, bev: Tensor, bev_pos: Tensor) -> Tensor:
+    def forward(self, x: Tensor, pos: Tensor, ref: Tensor, scene: dict[str, Tensor]) -> Tensor:
+        """x, pos (B, Q, P, D); ref (B, Q, P, 2) normalized reference points; scene: the encoder outputs."""
         b, q, p, d = x.shape
         inter = lambda t: t.transpose(1, 2).reshape(b * p, q, d)  # noqa: E731
         x = self.inter(inter(x), pos=inter(pos)).reshape(b, p, q, d).transpose(1, 2)
         x = self.intra(x.reshape(b * q, p, d), pos=pos.reshape(b * q, p, d)).reshape(b, q, p, d)
-        x = self.cross(x.reshape(b, q * p, d), bev, query_pos=pos.reshape(b, q * p, d), key_pos=bev_pos)
+        x = self.cross(x.reshape(b, q * p, d), pos.reshape(b, q * p, d), ref.reshape(b, q * p, 2), scene)
         return self.ffn(x).reshape(b, q, p, d)
 
 
@@ -69,6 +79,11 @@ class MapDecoder(nn.Module):
         num_classes: map classes C (divider, boundary, crossing, centerline).
         num_layers, num_heads, ffn_dim, dropout: decoder size.
         iterative_refine: per-layer reference-point refinement (else one head after the last layer).
+        cross_attention: ``"global"`` (attend to every BEV token) or ``"deformable"`` (sample the
+            BEV map around each point query's reference point; :mod:`ntt.model.bev_attention`).
+        num_sample_points: K samples per head of deformable attention.
+        aux_outputs: also return every earlier layer's prediction (``map_aux_logits``,
+            ``map_aux_points``) for deep supervision (needs ``iterative_refine``).
         pos_scale: ``scale`` (m) of the sine encoding of reference points.
         x_range, y_range: the BEV range (m); points are a sigmoid over it.
     """
@@ -85,6 +100,9 @@ class MapDecoder(nn.Module):
         ffn_dim: int = 128,
         dropout: float = 0.0,
         iterative_refine: bool = True,
+        cross_attention: str = "global",
+        num_sample_points: int = 4,
+        aux_outputs: bool = False,
         pos_scale: float = 1.0,
         x_range: tuple[float, float] = BEV_X_RANGE,
         y_range: tuple[float, float] = BEV_Y_RANGE,
@@ -95,7 +113,10 @@ class MapDecoder(nn.Module):
         if points_per_query < 1 or num_points % points_per_query:
             raise ValueError(f"points_per_query {points_per_query} must divide num_points {num_points}")
         self.dim, self.num_queries, self.num_points = dim, num_queries, num_points
+        if aux_outputs and not iterative_refine:
+            raise ValueError("MapDecoder aux_outputs needs iterative_refine (a prediction per layer)")
         self.num_classes, self.points_per_query = num_classes, points_per_query
+        self.aux_outputs = aux_outputs
         self.pos_scale, self.iterative_refine = pos_scale, iterative_refine
         self.bev_box = BEVBox(tuple(x_range), tuple(y_range))
         self.instance_embed = nn.Embedding(num_queries, dim)
@@ -103,7 +124,8 @@ class MapDecoder(nn.Module):
         self.ref_init = nn.Linear(dim, 2)
         self.pos_proj = MLP(dim, dim, dim, 2)
         self.layers = nn.ModuleList(
-            MapDecoderLayer(dim, num_heads, ffn_dim, dropout) for _ in range(num_layers)
+            MapDecoderLayer(dim, num_heads, ffn_dim, dropout, cross_attention, num_sample_points)
+            for _ in range(num_layers)
         )
         num_heads_reg = num_layers if iterative_refine else 1
         self.reg_heads = nn.ModuleList(MLP(dim, dim, 2 * points_per_query, 2) for _ in range(num_heads_reg))
@@ -119,26 +141,36 @@ class MapDecoder(nn.Module):
         ).sigmoid()
 
     def forward(self, scene: dict[str, Tensor]) -> dict[str, Tensor]:
-        bev, bev_pos = scene["bev_tokens"], scene["bev_pos"]
+        bev = scene["bev_tokens"]
         if bev.shape[-1] != self.dim:
             raise ValueError(f"MapDecoder dim {self.dim} != BEV token width {bev.shape[-1]}")
         b = bev.shape[0]
         query = self.instance_embed.weight[:, None] + self.point_embed.weight[None]  # (Q, G, D)
         x = query.unsqueeze(0).expand(b, -1, -1, -1)
         ref = self.ref_init(x).sigmoid()  # (B, Q, G, 2) normalized
+        layer_points: list[Tensor] = []  # (B, Q, P, 2) normalized, per layer
+        layer_tokens: list[Tensor] = []  # (B, Q, D) instance features, per layer
         for k, layer in enumerate(self.layers):
-            x = layer(x, self._query_pos(ref), bev, bev_pos)
+            anchor = ref if k == 0 else ref.detach()  # later layers refine, gradients stop (Deformable DETR)
+            x = layer(x, self._query_pos(ref), anchor, scene)
             if self.iterative_refine:
-                points = self._points(ref if k == 0 else ref.detach(), self.reg_heads[k](x))
+                points = self._points(anchor, self.reg_heads[k](x))
                 ref = points.mean(dim=-2)
+                layer_points.append(points.flatten(2, 3))
+                layer_tokens.append(x.mean(dim=2))
         if not self.iterative_refine:
-            points = self._points(ref, self.reg_heads[0](x))
-        tokens = x.mean(dim=2)  # (B, Q, D) instance features = E_M
-        return {
+            layer_points.append(self._points(ref, self.reg_heads[0](x)).flatten(2, 3))
+            layer_tokens.append(x.mean(dim=2))
+        tokens = layer_tokens[-1]  # (B, Q, D) instance features = E_M
+        out = {
             "map_logits": self.cls_head(tokens),
-            "map_points": self.bev_box.to_meters(points.flatten(2, 3)),  # (B, Q, P, 2)
+            "map_points": self.bev_box.to_meters(layer_points[-1]),  # (B, Q, P, 2)
             "map_tokens": tokens,
         }
+        if self.aux_outputs and len(self.layers) > 1:  # (B, L - 1, Q, C + 1), (B, L - 1, Q, P, 2)
+            out["map_aux_logits"] = self.cls_head(torch.stack(layer_tokens[:-1], dim=1))
+            out["map_aux_points"] = self.bev_box.to_meters(torch.stack(layer_points[:-1], dim=1))
+        return out
 
 
 __all__ = ["MapDecoder", "MapDecoderLayer"]

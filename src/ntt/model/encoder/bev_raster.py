@@ -9,8 +9,11 @@ default: 120 x 60 cells -> 15 x 8 tokens). Token ``n = i * W + j`` is feature-ma
 
 from __future__ import annotations
 
+import math
+
 import torch
 from torch import Tensor, nn
+from torch.nn import functional as F
 
 from ntt.frames import BEV_X_RANGE, BEV_Y_RANGE
 from ntt.model.encoder.base import SceneEncoder
@@ -67,6 +70,10 @@ class BEVRasterEncoder(SceneEncoder):
         channels_last: run the CNN in the channels-last memory layout (NHWC; its weights too):
             the same function, ~1.2x faster forward + backward on CPU (oneDNN) and the layout
             tensor cores prefer; the tokens come out contiguous without a copy.
+        map_stride: stride of ``bev_map`` (the map deformable attention samples). None: the token
+            stride (``bev_map`` is the tokens as a map). A finer stride taps the last block whose
+            output has it and adds the upsampled tokens (a one-level FPN: ``bev_map = W_l tap +
+            upsample(tokens)``), so decoders read finer detail without more tokens.
     """
 
     def __init__(
@@ -81,6 +88,7 @@ class BEVRasterEncoder(SceneEncoder):
         x_range: tuple[float, float] = BEV_X_RANGE,
         y_range: tuple[float, float] = BEV_Y_RANGE,
         channels_last: bool = True,
+        map_stride: int | None = None,
     ):
         super().__init__()
         if len(widths) != len(strides) or not widths:
@@ -102,6 +110,15 @@ class BEVRasterEncoder(SceneEncoder):
                 c = width
         self.stages = nn.Sequential(*blocks)
         self.proj = nn.Conv2d(c, dim, 1)
+        block_strides = [stem_stride * math.prod(strides[: i // blocks_per_stage + 1]) for i in range(len(blocks))]
+        token_stride = block_strides[-1]
+        self.map_stride = token_stride if map_stride is None else map_stride
+        self.tap: int | None = None  # index of the block whose output feeds bev_map (None: the tokens)
+        if self.map_stride != token_stride:
+            if self.map_stride not in block_strides:
+                raise ValueError(f"map_stride {map_stride} is none of the blocks' strides {sorted(set(block_strides))}")
+            self.tap = max(i for i, st in enumerate(block_strides) if st == self.map_stride)
+            self.lateral = nn.Conv2d(blocks[self.tap].conv2.out_channels, dim, 1)
         self.memory_format = torch.channels_last if channels_last else torch.contiguous_format
         self.to(memory_format=self.memory_format)  # conv weights; loading a state dict keeps the layout
 
@@ -110,12 +127,20 @@ class BEVRasterEncoder(SceneEncoder):
         if raster.ndim != 4 or raster.shape[1] != self.in_channels:
             raise ValueError(f"raster must be (B, {self.in_channels}, H, W), got {tuple(raster.shape)}")
         raster = raster.contiguous(memory_format=self.memory_format)
-        f = self.proj(self.stages(self.stem(raster)))  # (B, D, h, w)
+        x = self.stem(raster)
+        tap = None
+        for i, block in enumerate(self.stages):
+            x = block(x)
+            if i == self.tap:
+                tap = x
+        f = self.proj(x)  # (B, D, h, w)
         b, d, h, w = f.shape
         xy = token_centres(h, w, self.x_range, self.y_range).to(f.device)  # (N, 2)
         pos = sine_embedding(xy, d, self.pos_scale).to(f.dtype)
         return {
             "bev_tokens": f.flatten(2).transpose(1, 2),  # (B, N, D), N = h * w in raster order
+            # (B, D, h', w'): the map deformable attention samples (the tokens, or finer: map_stride)
+            "bev_map": f if tap is None else self.lateral(tap) + F.interpolate(f, size=tap.shape[-2:]),
             "bev_pos": pos.unsqueeze(0).expand(b, -1, -1),
             "bev_xy": xy,
         }
