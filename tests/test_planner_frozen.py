@@ -37,10 +37,12 @@ def _assert_same(fast: dict, slow: dict) -> None:
 
 
 @pytest.mark.parametrize("use_ego_status", [False, True])
-@pytest.mark.parametrize("cls", [NTTPlanner, TargetEmbPlanner])
-def test_frozen_planner_matches_eager(cls, use_ego_status):
+@pytest.mark.parametrize(
+    "cls, kwargs", [(NTTPlanner, {}), (NTTPlanner, {"path_features": True}), (TargetEmbPlanner, {})]
+)
+def test_frozen_planner_matches_eager(cls, kwargs, use_ego_status):
     torch.manual_seed(0)
-    planner = cls(dim=D, num_heads=4, use_ego_status=use_ego_status)
+    planner = cls(dim=D, num_heads=4, use_ego_status=use_ego_status, **kwargs)
     fast = planner.frozen()
     assert not planner.training  # frozen() switches the planner to eval
     n_ts = set()

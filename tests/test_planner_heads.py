@@ -117,3 +117,16 @@ def test_scene_kv_drops_an_all_valid_mask_only():
     head = TargetHead(D, H).eval()
     cand, mask, p, scene, _ = _inputs()
     torch.testing.assert_close(head(cand, mask, p, scene, None), head(cand, mask, p, scene, full))
+
+
+def test_ntt_path_features_are_arc_length_and_distance_of_each_candidate():
+    from ntt.model.planner import NTTPlanner
+
+    planner = NTTPlanner(dim=D, num_heads=H, path_features=True, position_scale=10.0)
+    path = torch.stack([torch.linspace(0, 50, 11), torch.zeros(11)], dim=-1)[None]  # along x
+    cand = torch.tensor([[[20.0, 3.0], [-5.0, 0.0], [60.0, -4.0]]])
+    feats = planner.candidate_features({"nav_path": path}, cand)
+    # (along, distance) / 10 m: beside the path at 20 m; behind its start; past its end (to the end point)
+    torch.testing.assert_close(feats, torch.tensor([[[2.0, 0.3], [0.0, 0.5], [5.0, (10**2 + 4**2) ** 0.5 / 10]]]))
+    assert NTTPlanner(dim=D, num_heads=H).candidate_features({"nav_path": path}, cand) is None
+    assert planner.target_head.g_1[0].in_features == 4

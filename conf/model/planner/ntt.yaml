@@ -5,6 +5,7 @@ defaults:                       # Hydra defaults list
 _target_: ntt.model.planner.NTTPlanner  # the class
 dim: ${model.dim}               # token width D (conf/model/default.yaml: one value for every part)
 num_heads: 4                    # attention heads of every cross-attention
+path_features: false            # target head also reads each candidate's arc length along / distance from the nav path (false: paper, positions only)
 p_ego: path_start               # p_ego of P = maxpool(F^2) + g_e(p_ego): path_start (ego relative to the path start) | origin (paper literal, zeros)
 num_blocks: 1                   # stacked target-head blocks ("stacked across stages")
 teacher_forcing: true           # train completion on the GT-nearest candidate (DenseTNT); eval uses the predicted target

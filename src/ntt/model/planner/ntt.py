@@ -17,6 +17,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+import torch
 from torch import Tensor
 
 from ntt.frames import FUTURE_FRAMES
@@ -26,6 +27,7 @@ from ntt.model.planner.completion import CompletionHead
 from ntt.model.planner.frozen import FrozenTargetPlanner
 from ntt.model.planner.navigation_encoder import EgoPosition, NavigationEncoder
 from ntt.model.planner.target_head import TargetHead
+from ntt.planning.polyline import project_points
 
 
 class TargetPlanner(PlannerBase):
@@ -42,6 +44,7 @@ class TargetPlanner(PlannerBase):
         use_ego_status: **LEAK** switch, see :class:`PlannerBase` (default False).
         position_scale: meters dividing positions fed to perceptrons (default 30).
         num_steps: k (default 6).
+        candidate_features: F_x, the width of :meth:`candidate_features` (set by a subclass).
     """
 
     traceable = True  # plan_from_candidates makes no data-dependent Python decision (frozen())
@@ -56,16 +59,21 @@ class TargetPlanner(PlannerBase):
         use_ego_status: bool = False,
         position_scale: float = 30.0,
         num_steps: int = FUTURE_FRAMES,
+        candidate_features: int = 0,
     ):
         super().__init__(dim, use_ego_status, num_steps)
         self.teacher_forcing = teacher_forcing
         self.sampler = TargetCandidateSampler(candidates)
-        self.target_head = TargetHead(dim, num_heads, num_blocks, position_scale)
+        self.target_head = TargetHead(dim, num_heads, num_blocks, position_scale, candidate_features)
         self.completion = CompletionHead(dim, num_heads, num_steps, True, position_scale)
 
     def intent(self, batch: dict[str, Tensor]) -> Tensor:
         """The intent feature P (B, D) that conditions target and trajectory."""
         raise NotImplementedError
+
+    def candidate_features(self, batch: dict[str, Tensor], cand: Tensor) -> Tensor | None:
+        """Per-candidate features (B, N_t, F_x) beside the position (None: none, F_x = 0)."""
+        return None
 
     def frozen(self) -> FrozenTargetPlanner:
         """An inference fast path with the same outputs as this planner in eval mode (switches it
@@ -90,7 +98,7 @@ class TargetPlanner(PlannerBase):
         :func:`scene_kv`), candidates (B, N_t, 2) m and their mask (B, N_t) -> the forward's dict.
         Its Python decisions depend on shapes only, never on values (what :meth:`frozen` traces)."""
         p = self.add_ego_status(self.intent(batch), batch)
-        logits = self.target_head(cand, cand_mask, p, tokens, token_mask)
+        logits = self.target_head(cand, cand_mask, p, tokens, token_mask, self.candidate_features(batch, cand))
         predicted = logits.argmax(dim=-1)
         target_point = conditioning = gather_points(cand, predicted)
         if self.training and self.teacher_forcing:
@@ -110,12 +118,27 @@ class NTTPlanner(TargetPlanner):
     """NTT: P = NavigationEncoder(batch['nav_path']) (the navigation path, section 3).
 
     Extra args: p_ego (``"path_start"`` default, or ``"origin"``), see
-    :func:`ntt.model.planner.navigation_encoder.ego_position`. Others as :class:`TargetPlanner`.
+    :func:`ntt.model.planner.navigation_encoder.ego_position`; path_features (default False, the
+    paper's F_t = positions only): also give the target head each candidate's place relative to
+    the navigation path, its arc length along the path from the path's start and its distance
+    from the path (both / ``position_scale``): a target "on the route, v * 3 s ahead" is then a
+    simple function of the features instead of something g_1 .. g_3 must compute from two
+    positions. Others as :class:`TargetPlanner`.
     """
 
-    def __init__(self, dim: int = 64, *, p_ego: EgoPosition = "path_start", **kwargs: Any):
-        super().__init__(dim, **kwargs)
+    def __init__(
+        self, dim: int = 64, *, p_ego: EgoPosition = "path_start", path_features: bool = False, **kwargs: Any
+    ):
+        super().__init__(dim, candidate_features=2 if path_features else 0, **kwargs)
+        self.path_features = path_features
         self.navigation = NavigationEncoder(dim, p_ego, self.target_head.position_scale)
 
     def intent(self, batch: dict[str, Tensor]) -> Tensor:
         return self.navigation(batch["nav_path"])
+
+    def candidate_features(self, batch: dict[str, Tensor], cand: Tensor) -> Tensor | None:
+        """(arc length along, distance from) the navigation path (B, N_t, 2) / position_scale."""
+        if not self.path_features:
+            return None
+        distance, along = project_points(batch["nav_path"].to(cand), cand)
+        return torch.stack([along, distance], dim=-1) / self.target_head.position_scale

@@ -2,6 +2,8 @@
 
 One block:
     F   = g_1(F_t)                      (first block; later blocks take the previous F_2)
+where F_t is each candidate's position, optionally with per-candidate features a planner adds
+(``extra_features``: e.g. NTT's arc length along and distance from the navigation path).
     F_1 = g_2(concat(F, P))             (P broadcast to every candidate)
     F_2 = CrossAttention(Q = F_1, K = V = E_s)
 then logits = g_3(concat(P, F_1, F_2)) of the last block, softmax over the valid candidates.
@@ -37,28 +39,49 @@ class TargetBlock(nn.Module):
 
 
 class TargetHead(nn.Module):
-    """candidates (B, N_t, 2) m, mask (B, N_t), P (B, D), E_s (B, Q, D), E_s mask -> logits (B, N_t).
+    """candidates (B, N_t, 2) m, mask (B, N_t), P (B, D), E_s (B, Q, D), E_s mask, extra features
+    (B, N_t, F_x) | None -> logits (B, N_t).
 
     Invalid candidates get the dtype's lowest logit (probability 0 after softmax, still finite).
 
     Args:
         dim: D.  num_heads: attention heads.  num_blocks: stacked blocks (default 1).
         position_scale: meters dividing candidate positions before g_1 (default 30).
+        extra_features: F_x per-candidate features appended to the position (default 0).
     """
 
-    def __init__(self, dim: int, num_heads: int, num_blocks: int = 1, position_scale: float = 30.0):
+    def __init__(
+        self,
+        dim: int,
+        num_heads: int,
+        num_blocks: int = 1,
+        position_scale: float = 30.0,
+        extra_features: int = 0,
+    ):
         super().__init__()
         if num_blocks < 1:
             raise ValueError(f"TargetHead num_blocks must be >= 1, got {num_blocks}")
-        self.position_scale = position_scale
-        self.g_1 = perceptron(2, dim, norm=False)
+        self.position_scale, self.extra_features = position_scale, extra_features
+        self.g_1 = perceptron(2 + extra_features, dim, norm=False)
         self.blocks = nn.ModuleList([TargetBlock(dim, num_heads) for _ in range(num_blocks)])
         self.g_3 = nn.Sequential(perceptron(3 * dim, dim), nn.Linear(dim, 1, bias=False))
 
     def forward(
-        self, candidates: Tensor, mask: Tensor, p: Tensor, scene: Tensor, scene_mask: Tensor | None
+        self,
+        candidates: Tensor,
+        mask: Tensor,
+        p: Tensor,
+        scene: Tensor,
+        scene_mask: Tensor | None,
+        extra: Tensor | None = None,
     ) -> Tensor:
-        f = self.g_1(candidates / self.position_scale)
+        """``extra`` (B, N_t, F_x): the per-candidate features (None when F_x = 0)."""
+        f_t = candidates / self.position_scale
+        if self.extra_features:
+            if extra is None or extra.shape[-1] != self.extra_features:
+                raise ValueError(f"TargetHead needs {self.extra_features} extra candidate features")
+            f_t = torch.cat([f_t, extra], dim=-1)
+        f = self.g_1(f_t)
         for block in self.blocks:
             f_1, f = block(f, p, scene, scene_mask)
         logits = self.g_3[1](perceptron_of_concat(self.g_3[0], [p[:, None], f_1, f])).squeeze(-1)
