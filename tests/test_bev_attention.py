@@ -82,7 +82,9 @@ def test_deformable_decoders_with_deep_supervision_train_every_parameter():
     assert scene["agent_aux_box"].shape == (2, 1, 5, 5) and scene["agent_aux_vel"].shape == (2, 1, 5, 2)
     keys = [k for k in scene if k.startswith(("map_", "agent_", "motion_"))]
     sum(scene[k].float().sum() for k in keys).backward()
-    params = list(encoder.named_parameters()) + list(maps.named_parameters()) + list(agents.named_parameters())
+    params = (
+        list(encoder.named_parameters()) + list(maps.named_parameters()) + list(agents.named_parameters())
+    )
     missing = [n for n, p in params if p.grad is None or not p.grad.abs().sum() > 0]
     assert not missing, missing
 

@@ -311,11 +311,14 @@ def test_agent_deep_supervision_matches_each_layer_anew():
     noisy_box = outputs["agent_box"].clone()
     noisy_box[..., :2] += 0.8
     for key, last in (("logits", outputs["agent_logits"]), ("box", noisy_box), ("vel", outputs["agent_vel"])):
-        first = {"logits": outputs["agent_logits"], "box": outputs["agent_box"], "vel": outputs["agent_vel"]}[key]
+        first = {"logits": outputs["agent_logits"], "box": outputs["agent_box"], "vel": outputs["agent_vel"]}[
+            key
+        ]
         outputs[f"agent_aux_{key}"] = torch.stack([first[:, perm], last], dim=1)
     terms = AgentDetectionLoss()(outputs, batch)
     alone = AgentDetectionLoss()(
-        {"agent_logits": outputs["agent_logits"], "agent_box": noisy_box, "agent_vel": outputs["agent_vel"]}, batch
+        {"agent_logits": outputs["agent_logits"], "agent_box": noisy_box, "agent_vel": outputs["agent_vel"]},
+        batch,
     )
     assert terms["agent_box"].item() == pytest.approx(0.0, abs=1e-4)
     assert terms["agent_box_aux"].item() == pytest.approx(alone["agent_box"].item(), rel=1e-5)

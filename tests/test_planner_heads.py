@@ -127,6 +127,8 @@ def test_ntt_path_features_are_arc_length_and_distance_of_each_candidate():
     cand = torch.tensor([[[20.0, 3.0], [-5.0, 0.0], [60.0, -4.0]]])
     feats = planner.candidate_features({"nav_path": path}, cand)
     # (along, distance) / 10 m: beside the path at 20 m; behind its start; past its end (to the end point)
-    torch.testing.assert_close(feats, torch.tensor([[[2.0, 0.3], [0.0, 0.5], [5.0, (10**2 + 4**2) ** 0.5 / 10]]]))
+    torch.testing.assert_close(
+        feats, torch.tensor([[[2.0, 0.3], [0.0, 0.5], [5.0, (10**2 + 4**2) ** 0.5 / 10]]])
+    )
     assert NTTPlanner(dim=D, num_heads=H).candidate_features({"nav_path": path}, cand) is None
     assert planner.target_head.g_1[0].in_features == 4

@@ -80,7 +80,9 @@ class DeformableAttention(nn.Module):
         nn.init.zeros_(self.weights.weight)
         nn.init.zeros_(self.weights.bias)
 
-    def forward(self, query: Tensor, ref: Tensor, value_map: Tensor, query_pos: Tensor | None = None) -> Tensor:
+    def forward(
+        self, query: Tensor, ref: Tensor, value_map: Tensor, query_pos: Tensor | None = None
+    ) -> Tensor:
         b, length, d = query.shape
         _, _, h, w = value_map.shape
         heads, k = self.num_heads, self.num_points
@@ -106,7 +108,9 @@ class BEVCrossAttention(nn.Module):
     (read by ``"deformable"`` only), scene: the encoder outputs) -> (B, L, D).
     """
 
-    def __init__(self, dim: int, num_heads: int, kind: str = "global", num_points: int = 4, dropout: float = 0.0):
+    def __init__(
+        self, dim: int, num_heads: int, kind: str = "global", num_points: int = 4, dropout: float = 0.0
+    ):
         super().__init__()
         if kind not in CROSS_ATTENTION_KINDS:
             raise ValueError(f"unknown cross_attention {kind!r}, expected one of {CROSS_ATTENTION_KINDS}")

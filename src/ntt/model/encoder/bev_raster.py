@@ -110,13 +110,17 @@ class BEVRasterEncoder(SceneEncoder):
                 c = width
         self.stages = nn.Sequential(*blocks)
         self.proj = nn.Conv2d(c, dim, 1)
-        block_strides = [stem_stride * math.prod(strides[: i // blocks_per_stage + 1]) for i in range(len(blocks))]
+        block_strides = [
+            stem_stride * math.prod(strides[: i // blocks_per_stage + 1]) for i in range(len(blocks))
+        ]
         token_stride = block_strides[-1]
         self.map_stride = token_stride if map_stride is None else map_stride
         self.tap: int | None = None  # index of the block whose output feeds bev_map (None: the tokens)
         if self.map_stride != token_stride:
             if self.map_stride not in block_strides:
-                raise ValueError(f"map_stride {map_stride} is none of the blocks' strides {sorted(set(block_strides))}")
+                raise ValueError(
+                    f"map_stride {map_stride} is none of the blocks' strides {sorted(set(block_strides))}"
+                )
             self.tap = max(i for i, st in enumerate(block_strides) if st == self.map_stride)
             self.lateral = nn.Conv2d(blocks[self.tap].conv2.out_channels, dim, 1)
         self.memory_format = torch.channels_last if channels_last else torch.contiguous_format

@@ -98,7 +98,9 @@ class TargetPlanner(PlannerBase):
         :func:`scene_kv`), candidates (B, N_t, 2) m and their mask (B, N_t) -> the forward's dict.
         Its Python decisions depend on shapes only, never on values (what :meth:`frozen` traces)."""
         p = self.add_ego_status(self.intent(batch), batch)
-        logits = self.target_head(cand, cand_mask, p, tokens, token_mask, self.candidate_features(batch, cand))
+        logits = self.target_head(
+            cand, cand_mask, p, tokens, token_mask, self.candidate_features(batch, cand)
+        )
         predicted = logits.argmax(dim=-1)
         target_point = conditioning = gather_points(cand, predicted)
         if self.training and self.teacher_forcing:
