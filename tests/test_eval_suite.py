@@ -296,3 +296,17 @@ def test_subset_masks_hand_worked():
     assert list(subset_masks(batch, ("turning",))) == ["turning"]
     with pytest.raises(ValueError, match="subsets"):
         subset_masks(batch, ("night",))
+
+
+def test_without_plans_only_the_perception_metrics_are_scored():
+    """The perception stage's validation: no planner output, the same perception values."""
+    batch, outputs = _scene(seed=4)
+    full, perception_only = EvalSuite(), EvalSuite()
+    full.update(outputs, batch)
+    perception_only.update({k: v for k, v in outputs.items() if k not in ("plan", "target_point")}, batch)
+    values, only = full.compute(), perception_only.compute()
+    assert only and all(k.split("/", 1)[1].startswith(("map_", "det_", "motion_")) for k in only)
+    assert only == {k: v for k, v in values.items() if k in only}
+    assert set(only) == {k for k in values if k.split("/", 1)[1].startswith(("map_", "det_", "motion_"))}
+    with pytest.raises(ValueError, match="needs outputs\\['plan'\\]"):
+        EvalSuite(perception=False).update({"map_points": outputs["map_points"]}, batch)

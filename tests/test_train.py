@@ -51,6 +51,9 @@ def perception_run(data_root, tmp_path_factory):
 def test_perception_checkpoint_loads_weights_only_with_plain_config(perception_run):
     _, run_dir, metrics = perception_run
     assert "val/loss" in metrics and "val/all/l2_stp3_avg" not in metrics
+    # the perception experiment's validation scores the decoders (its learning curve), planning keys aside
+    assert 0.0 <= metrics["val/all/map_map"] <= 1.0 and 0.0 <= metrics["val/all/det_map"] <= 1.0
+    assert not any(k.startswith("val/all/col_") or k.endswith("/n") for k in metrics)
     ckpt_dir = run_dir / "checkpoints"
     ckpt = torch.load(ckpt_dir / "last.ckpt", map_location="cpu", weights_only=True)  # default-safe
     config = ckpt["hyper_parameters"]["config"]

@@ -6,3 +6,5 @@ defaults:                       # composition order (later entries override earl
   - override /stage: perception   # conf/stage/perception.yaml
 
 name: perception                  # run dir: logs/train/perception_seed<seed>
+suite:                          # validation metrics (conf/suite/val.yaml)
+  perception: true              # map / detection AP and motion each epoch: the perception learning curve

@@ -27,3 +27,5 @@ optim:                          # AdamW + warm-up + cosine (OptimConfig)
 callbacks:                      # callbacks (conf/callbacks/default.yaml)
   bev_pictures:                 # BEV pictures of validation samples
     num_samples: 2                # two pictures per epoch (default 4; fewer keep validation short)
+suite:                          # validation metrics (conf/suite/val.yaml)
+  perception: true              # map / detection AP and motion each epoch: the perception learning curve

@@ -149,8 +149,9 @@ class NTTLitModule(pl.LightningModule):
         _, logs = self.objective(outputs, batch)
         bs = batch["ego_future"].shape[0]
         self.log_dict({f"{split}/{k}": v for k, v in logs.items()}, batch_size=bs, sync_dist=True)
+        if self.run_planner or self.suites[split].perception:
+            self.suites[split].update(outputs, batch)  # without the planner: perception metrics only
         if self.run_planner:
-            self.suites[split].update(outputs, batch)
             for name, plan in REFERENCE_PLANS.items():
                 self.reference_suites[split][name].update({"plan": plan(batch)}, batch)
         return {k: v.detach() for k, v in outputs.items()}
@@ -162,14 +163,17 @@ class NTTLitModule(pl.LightningModule):
         return self._eval_step("test", batch)
 
     def _log_metrics(self, split: str) -> None:
+        suites: dict[str, EvalSuite] = {}
+        if self.run_planner or self.suites[split].perception:
+            suites[""] = self.suites[split]
         if self.run_planner:
-            # compute() already reduces the metric states over processes: every rank logs the same
-            # value, and sync_dist (a mean of equal values) only keeps Lightning's check quiet
-            suites = {"": self.suites[split], **{f"{r}/": s for r, s in self.reference_suites[split].items()}}
-            for prefix, suite in suites.items():
-                values = suite.compute()
-                suite.reset()
-                self.log_dict({f"{split}/{prefix}{k}": v for k, v in values.items()}, sync_dist=True)
+            suites.update({f"{r}/": s for r, s in self.reference_suites[split].items()})
+        # compute() already reduces the metric states over processes: every rank logs the same
+        # value, and sync_dist (a mean of equal values) only keeps Lightning's check quiet
+        for prefix, suite in suites.items():
+            values = suite.compute()
+            suite.reset()
+            self.log_dict({f"{split}/{prefix}{k}": v for k, v in values.items()}, sync_dist=True)
 
     def on_validation_epoch_end(self) -> None:
         self._log_metrics("val")

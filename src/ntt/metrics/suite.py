@@ -141,20 +141,35 @@ class EvalSuite(nn.Module):
     def update(
         self, outputs: Mapping[str, Tensor], batch: Mapping[str, Tensor], reference_nav: Tensor | None = None
     ) -> None:
-        """One batch: ``outputs`` of the model (at least ``plan`` (B, 6, 2)), the collated
-        ``batch``, ``reference_nav`` (B, P, 2) the path the heading error is judged against
-        (default ``batch['nav_path']``; pass the CLEAN path when the model saw a perturbed one)."""
+        """One batch: ``outputs`` of the model (``plan`` (B, 6, 2); without one, as in the
+        perception stage, only the perception metrics are updated), the collated ``batch``,
+        ``reference_nav`` (B, P, 2) the path the heading error is judged against (default
+        ``batch['nav_path']``; pass the CLEAN path when the model saw a perturbed one)."""
         if self.perception:
             missing = [k for k in PERCEPTION_OUTPUTS if k not in outputs]
             if missing:
                 raise ValueError(
                     f"perception metrics need outputs {missing}; use perception=False / planning_only()"
                 )
+        masks = subset_masks(batch, self.subsets)
+        if "plan" in outputs:
+            self._update_planning(outputs, batch, masks, reference_nav)
+        elif not self.perception:
+            raise ValueError("a planning-only suite needs outputs['plan']")
+        if self.perception:
+            self._update_perception(outputs, batch, torch.stack(list(masks.values()), dim=1))
+
+    def _update_planning(
+        self,
+        outputs: Mapping[str, Tensor],
+        batch: Mapping[str, Tensor],
+        masks: dict[str, Tensor],
+        reference_nav: Tensor | None,
+    ) -> None:
         plan, gt, gt_mask = outputs["plan"], batch["ego_future"], batch["ego_future_mask"]
         reference_nav = batch["nav_path"] if reference_nav is None else reference_nav
         agents = (batch["agent_box"], batch["agent_future"], batch["agent_future_mask"], batch["agent_mask"])
         road = (batch["raster"][:, 0], batch["map_points"], batch["map_class"], batch["map_mask"])
-        masks = subset_masks(batch, self.subsets)
         for name, where in masks.items():
             g = self.groups[name]
             g["l2"].update(plan, gt, gt_mask, where)
@@ -164,8 +179,6 @@ class EvalSuite(nn.Module):
             g["heading"].update(plan, gt, gt_mask, reference_nav, where)
             if self.target and "target_point" in outputs:
                 g["target"].update(outputs["target_point"], gt, gt_mask, where)
-        if self.perception:
-            self._update_perception(outputs, batch, torch.stack(list(masks.values()), dim=1))
 
     def _update_perception(
         self, outputs: Mapping[str, Tensor], batch: Mapping[str, Tensor], subsets: Tensor
@@ -205,6 +218,12 @@ class EvalSuite(nn.Module):
                 perception.update(metric.compute())  # keys "<subset>/<metric>"
         out: dict[str, float] = {}
         for name, g in self.groups.items():
+            subset_perception = {
+                k.split("/", 1)[1]: v for k, v in perception.items() if k.startswith(f"{name}/")
+            }
+            if g["l2"].update_count == 0:  # no plans (the perception stage): perception keys only
+                out.update({f"{name}/{k}": float(v) for k, v in subset_perception.items()})
+                continue
             l2 = g["l2"].compute()
             values: dict[str, Tensor | float] = dict(_l2_keys(l2))
             for mode in self.collision_modes:
@@ -215,7 +234,7 @@ class EvalSuite(nn.Module):
             values.update(g["heading"].compute())
             if "target" in g and g["target"].update_count > 0:
                 values.update(g["target"].compute())
-            values.update({k.split("/", 1)[1]: v for k, v in perception.items() if k.startswith(f"{name}/")})
+            values.update(subset_perception)
             values["n"] = l2["samples"]  # from compute(): summed over processes
             out.update({f"{name}/{k}": float(v) for k, v in values.items()})
         return out
