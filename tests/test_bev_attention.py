@@ -8,7 +8,7 @@ from torch import nn
 
 from ntt.frames import BEV_X_RANGE, BEV_Y_RANGE
 from ntt.model.agent_decoder import AgentDecoder
-from ntt.model.bev_attention import BEVCrossAttention, DeformableAttention, bev_grid
+from ntt.model.bev_attention import DeformableAttention, bev_cross_attention, bev_grid
 from ntt.model.encoder import BEVRasterEncoder
 from ntt.model.encoder.bev_raster import token_centres
 from ntt.model.layers import BEVBox
@@ -64,7 +64,7 @@ def test_start_pattern_spreads_heads_and_weights_samples_equally():
 
 def test_unknown_cross_attention_kind_is_refused():
     with pytest.raises(ValueError, match="cross_attention"):
-        BEVCrossAttention(8, 2, kind="sparse")
+        bev_cross_attention(8, 2, kind="sparse")
 
 
 def test_deformable_decoders_with_deep_supervision_train_every_parameter():

@@ -78,6 +78,14 @@ def test_init_from_loads_matching_weights_and_reports_keys(data_root, perception
     assert report.missing and all(k.startswith("model.planner.") for k in report.missing)
     assert report.unexpected and all(k.startswith("model.planner.") for k in report.unexpected)
     assert any(k.startswith("model.encoder.") for k in report.loaded)
+    # the same planner with other candidate features: its target head's first layer starts fresh
+    ntt_path = NTTLitModule.from_config(
+        compose_train(data_root, log_dir, "experiment=table1_ntt", "model.planner.path_features=true")
+    )
+    report = init_from(ntt_path, ckpt)
+    assert report.mismatched == [
+        "model.planner.target_head.g_1.0.weight: checkpoint [32, 2] vs model [32, 4]"
+    ]
 
 
 def test_init_from_another_model_size_is_refused_unless_non_strict(data_root, perception_run):

@@ -95,11 +95,13 @@ def compare_state(own: dict[str, torch.Tensor], state: dict[str, torch.Tensor]) 
 
 
 def strict_problems(report: InitReport) -> list[str]:
-    """What a strict ``init_from`` refuses: shape mismatches anywhere, missing / unexpected keys
-    outside the planner."""
+    """What a strict ``init_from`` refuses: shape mismatches, missing or unexpected keys outside
+    the planner (a perception checkpoint's planner was never trained: another planner, or the same
+    planner with other input features, starts fresh; the log lists its keys)."""
     problems = []
-    if report.mismatched:
-        problems.append(f"{len(report.mismatched)} tensors of another shape ({_named(report.mismatched)})")
+    mismatched = [k for k in report.mismatched if not k.startswith(PLANNER)]
+    if mismatched:
+        problems.append(f"{len(mismatched)} tensors of another shape ({_named(mismatched)})")
     for name in ("missing", "unexpected"):
         keys = [k for k in getattr(report, name) if not k.startswith(PLANNER)]
         if keys:

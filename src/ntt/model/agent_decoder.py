@@ -22,7 +22,7 @@ from torch import Tensor, nn
 from torch.nn import functional as F
 
 from ntt.frames import BEV_X_RANGE, BEV_Y_RANGE, FUTURE_FRAMES
-from ntt.model.bev_attention import BEVCrossAttention
+from ntt.model.bev_attention import bev_cross_attention, read_bev
 from ntt.model.layers import (
     MLP,
     BEVBox,
@@ -54,11 +54,11 @@ class DetectionLayer(nn.Module):
     ):
         super().__init__()
         self.self_attn = SelfAttention(dim, num_heads, dropout)
-        self.cross = BEVCrossAttention(dim, num_heads, cross_attention, num_sample_points, dropout)
+        self.cross_attn = bev_cross_attention(dim, num_heads, cross_attention, num_sample_points, dropout)
         self.ffn = FeedForward(dim, ffn_dim, dropout)
 
     def forward(self, x: Tensor, pos: Tensor, ref: Tensor, scene: dict[str, Tensor]) -> Tensor:
-        return self.ffn(self.cross(self.self_attn(x, pos=pos), pos, ref, scene))
+        return self.ffn(read_bev(self.cross_attn, self.self_attn(x, pos=pos), pos, ref, scene))
 
 
 class InteractionLayer(nn.Module):

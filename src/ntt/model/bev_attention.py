@@ -1,6 +1,7 @@
 """Decoder queries reading the BEV: global cross-attention to every token, or deformable attention.
 
-``BEVCrossAttention`` is the one cross-attention the map and agent decoders use; ``kind`` picks
+:func:`bev_cross_attention` makes the cross-attention of the map and agent decoders, :func:`read_bev`
+runs it; ``kind`` picks
 
 - ``"global"``: every query attends to every BEV token (DETR; ``bev_tokens`` + ``bev_pos``);
 - ``"deformable"``: single-scale deformable attention over the BEV feature map ``bev_map``
@@ -101,30 +102,26 @@ class DeformableAttention(nn.Module):
         return self.norm(query + self.dropout(self.out_proj(out)))
 
 
-class BEVCrossAttention(nn.Module):
-    """Queries -> the BEV, globally or deformably (module docstring).
-
-    forward(query (B, L, D), query_pos (B, L, D), ref (B, L, 2) normalized BEV reference points
-    (read by ``"deformable"`` only), scene: the encoder outputs) -> (B, L, D).
-    """
-
-    def __init__(
-        self, dim: int, num_heads: int, kind: str = "global", num_points: int = 4, dropout: float = 0.0
-    ):
-        super().__init__()
-        if kind not in CROSS_ATTENTION_KINDS:
-            raise ValueError(f"unknown cross_attention {kind!r}, expected one of {CROSS_ATTENTION_KINDS}")
-        self.kind = kind
-        self.attn: nn.Module = (
-            CrossAttention(dim, num_heads, dropout)
-            if kind == "global"
-            else DeformableAttention(dim, num_heads, num_points, dropout)
-        )
-
-    def forward(self, query: Tensor, query_pos: Tensor, ref: Tensor, scene: dict[str, Tensor]) -> Tensor:
-        if self.kind == "global":
-            return self.attn(query, scene["bev_tokens"], query_pos=query_pos, key_pos=scene["bev_pos"])
-        return self.attn(query, ref, scene["bev_map"], query_pos=query_pos)
+def bev_cross_attention(
+    dim: int, num_heads: int, kind: str = "global", num_points: int = 4, dropout: float = 0.0
+) -> nn.Module:
+    """The attention module of ``kind`` (module docstring); :func:`read_bev` runs it. A global one
+    is a plain :class:`CrossAttention`, so its parameter names are those of earlier checkpoints."""
+    if kind not in CROSS_ATTENTION_KINDS:
+        raise ValueError(f"unknown cross_attention {kind!r}, expected one of {CROSS_ATTENTION_KINDS}")
+    if kind == "global":
+        return CrossAttention(dim, num_heads, dropout)
+    return DeformableAttention(dim, num_heads, num_points, dropout)
 
 
-__all__ = ["CROSS_ATTENTION_KINDS", "BEVCrossAttention", "DeformableAttention", "bev_grid"]
+def read_bev(
+    attn: nn.Module, query: Tensor, query_pos: Tensor, ref: Tensor, scene: dict[str, Tensor]
+) -> Tensor:
+    """Queries (B, L, D) with their positional encodings (B, L, D) and normalized BEV reference
+    points (B, L, 2) (read by deformable attention only) -> the BEV through ``attn``: (B, L, D)."""
+    if isinstance(attn, DeformableAttention):
+        return attn(query, ref, scene["bev_map"], query_pos=query_pos)
+    return attn(query, scene["bev_tokens"], query_pos=query_pos, key_pos=scene["bev_pos"])
+
+
+__all__ = ["CROSS_ATTENTION_KINDS", "DeformableAttention", "bev_cross_attention", "bev_grid", "read_bev"]

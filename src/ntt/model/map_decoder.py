@@ -27,7 +27,7 @@ import torch
 from torch import Tensor, nn
 
 from ntt.frames import BEV_X_RANGE, BEV_Y_RANGE
-from ntt.model.bev_attention import BEVCrossAttention
+from ntt.model.bev_attention import bev_cross_attention, read_bev
 from ntt.model.layers import (
     MLP,
     BEVBox,
@@ -54,7 +54,7 @@ class MapDecoderLayer(nn.Module):
         super().__init__()
         self.inter = SelfAttention(dim, num_heads, dropout)
         self.intra = SelfAttention(dim, num_heads, dropout)
-        self.cross = BEVCrossAttention(dim, num_heads, cross_attention, num_sample_points, dropout)
+        self.cross = bev_cross_attention(dim, num_heads, cross_attention, num_sample_points, dropout)
         self.ffn = FeedForward(dim, ffn_dim, dropout)
 
     def forward(self, x: Tensor, pos: Tensor, ref: Tensor, scene: dict[str, Tensor]) -> Tensor:
@@ -63,7 +63,9 @@ class MapDecoderLayer(nn.Module):
         inter = lambda t: t.transpose(1, 2).reshape(b * p, q, d)  # noqa: E731
         x = self.inter(inter(x), pos=inter(pos)).reshape(b, p, q, d).transpose(1, 2)
         x = self.intra(x.reshape(b * q, p, d), pos=pos.reshape(b * q, p, d)).reshape(b, q, p, d)
-        x = self.cross(x.reshape(b, q * p, d), pos.reshape(b, q * p, d), ref.reshape(b, q * p, 2), scene)
+        x = read_bev(
+            self.cross, x.reshape(b, q * p, d), pos.reshape(b, q * p, d), ref.reshape(b, q * p, 2), scene
+        )
         return self.ffn(x).reshape(b, q, p, d)
 
 
