@@ -93,7 +93,7 @@ def test_aux_outputs_need_a_prediction_per_layer():
     with pytest.raises(ValueError, match="iterative_refine"):
         MapDecoder(dim=8, iterative_refine=False, aux_outputs=True)
     with pytest.raises(ValueError, match="iterative_refine"):
-        AgentDecoder(dim=8, aux_outputs=True)
+        AgentDecoder(dim=8, iterative_refine=False, aux_outputs=True)
 
 
 def test_a_finer_map_stride_taps_the_cnn_and_keeps_the_tokens():

@@ -24,7 +24,15 @@ def small_model(planner=None, **map_kw) -> NTTModel:
     )
 
 
-@pytest.mark.parametrize("map_kw", [{}, {"points_per_query": 1}, {"iterative_refine": False}])
+@pytest.mark.parametrize(
+    "map_kw",
+    [
+        {},
+        {"points_per_query": 1},
+        {"iterative_refine": False, "aux_outputs": False},
+        {"cross_attention": "global"},
+    ],
+)
 def test_output_shapes_and_ranges(map_kw):
     out = small_model(**map_kw)(fake_batch(B=2))
     shapes = {

@@ -9,10 +9,10 @@ num_interaction_layers: 1       # agent-agent + agent-map layers producing E_A
 num_heads: 4                    # attention heads
 ffn_dim: 128                    # FFN hidden width
 dropout: 0.0                    # dropout in attention / FFN
-cross_attention: global         # global: attend to every BEV token | deformable: sample the BEV map around each reference centre
+cross_attention: deformable     # deformable: sample the BEV map around each reference centre | global: attend to every BEV token
 num_sample_points: 4            # K samples per head of deformable attention
-iterative_refine: false         # each layer's box head moves the reference centre for the next layer
-aux_outputs: false              # every layer's detections for deep supervision (per-layer matched losses)
+iterative_refine: true          # each layer's box head moves the reference centre for the next layer
+aux_outputs: true               # every layer's detections for deep supervision (per-layer matched losses)
 num_modes: 6                    # N_a motion modes per agent
 future_steps: 6                 # motion steps (0.5 s apart, 3 s)
 pos_scale: 1.0                  # sine encoding of positions: highest frequency 1 / pos_scale rad per meter

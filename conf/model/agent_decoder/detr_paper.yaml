@@ -7,6 +7,10 @@ num_interaction_layers: 1       # agent-agent + agent-map layers producing E_A (
 num_heads: 8                    # attention heads
 ffn_dim: 512                    # FFN hidden width
 dropout: 0.1                    # dropout in attention / FFN
+cross_attention: deformable     # sample the BEV map around each reference centre (Deformable DETR, VAD) | global
+num_sample_points: 4            # K samples per head of deformable attention
+iterative_refine: true          # each layer's box head moves the reference centre for the next layer
+aux_outputs: true               # every layer's detections for deep supervision
 num_modes: 6                    # N_a motion modes per agent
 future_steps: 6                 # motion steps (0.5 s apart, 3 s)
 pos_scale: 1.0                  # sine encoding of positions: highest frequency 1 / pos_scale rad per meter

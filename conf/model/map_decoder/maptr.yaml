@@ -11,9 +11,9 @@ num_heads: 4                    # attention heads
 ffn_dim: 128                    # FFN hidden width
 dropout: 0.0                    # dropout in attention / FFN
 iterative_refine: true          # per-layer reference-point refinement (false: one point head after the last layer)
-cross_attention: global         # global: attend to every BEV token | deformable: sample the BEV map around each reference point
+cross_attention: deformable     # deformable: sample the BEV map around each reference point | global: attend to every BEV token
 num_sample_points: 4            # K samples per head of deformable attention
-aux_outputs: false              # every layer's prediction for deep supervision (per-layer matched losses)
+aux_outputs: true               # every layer's prediction for deep supervision (per-layer matched losses)
 pos_scale: 1.0                  # sine encoding of reference points: highest frequency 1 / pos_scale rad per meter
 x_range: [-30.0, 30.0]          # BEV range (m): points are a sigmoid over it, longitudinal
 y_range: [-15.0, 15.0]          # BEV range (m), lateral
