@@ -81,13 +81,16 @@ def _reference_target_loss(outputs, end_points, valid, mode):
         prob = np.exp(z - z.max()) / np.exp(z - z.max()).sum()
         label = min(range(len(cand)), key=lambda i: float(np.hypot(*(cand[i] - end_points[b]))))
         loss = -math.log(prob[label])
+        if mode == "soft":  # Gaussian label, sigma = 1 m, over the valid candidates
+            w = np.array([math.exp(-float(np.sum((c - end_points[b]) ** 2)) / 2.0) for c in cand])
+            loss = -float((w / w.sum() * np.log(prob)).sum())
         if mode == "bce":
             loss -= sum(math.log(1 - prob[j]) for j in range(len(cand)) if j != label)
         losses.append(loss)
     return sum(losses) / max(len(losses), 1)
 
 
-@pytest.mark.parametrize("mode", ["bce", "nll"])
+@pytest.mark.parametrize("mode", ["bce", "nll", "soft"])
 def test_target_loss_labels_nearest_candidate(mode):
     outputs = _target_outputs()
     gt = torch.zeros(2, 6, 2)
@@ -96,6 +99,30 @@ def test_target_loss_labels_nearest_candidate(mode):
     loss = TargetLoss(mode=mode)(outputs, _batch(2, gt))["target"]
     expected = _reference_target_loss(outputs, gt[:, -1].numpy(), [True, True], mode)
     assert loss.item() == pytest.approx(expected, rel=1e-5)
+
+
+def test_soft_target_label_hand_value_and_its_narrow_limit():
+    # candidates 0, 1 and 3 m from the end point, equal logits: p = 1/3 each
+    outputs = {
+        "target_candidates": torch.tensor([[[10.0, 0.0], [11.0, 0.0], [13.0, 0.0]]]),
+        "target_logits": torch.zeros(1, 3),
+        "target_mask": torch.ones(1, 3, dtype=torch.bool),
+    }
+    gt = torch.zeros(1, 6, 2)
+    gt[0, -1] = torch.tensor([10.0, 0.0])
+    # q = softmax(0, -0.5, -4.5); with p uniform, -sum q log p = log 3 whatever q is
+    soft = TargetLoss(mode="soft")(outputs, _batch(1, gt))["target"]
+    assert soft.item() == pytest.approx(math.log(3), rel=1e-6)
+    outputs["target_logits"] = torch.tensor([[2.0, 1.0, 0.0]])
+    log_p = torch.tensor([2.0, 1.0, 0.0]).log_softmax(0)
+    q = torch.tensor([0.0, -0.5, -4.5]).softmax(0)
+    soft = TargetLoss(mode="soft")(outputs, _batch(1, gt))["target"]
+    assert soft.item() == pytest.approx(-(q * log_p).sum().item(), rel=1e-6)
+    narrow = TargetLoss(mode="soft", sigma=0.05)(outputs, _batch(1, gt))["target"]
+    nll = TargetLoss(mode="nll")(outputs, _batch(1, gt))["target"]
+    assert narrow.item() == pytest.approx(nll.item(), rel=1e-6)
+    with pytest.raises(ValueError, match="sigma"):
+        TargetLoss(mode="soft", sigma=0.0)
 
 
 def test_target_loss_skips_samples_without_3s_future_and_weights():

@@ -5,7 +5,12 @@
 over the valid candidates and the one-hot label, summed over candidates:
     -log p_label - sum_{j != label} log(1 - p_j).
 ``mode="nll"`` (DenseTNT): -log p_label.
-Both are averaged over the samples with a valid 3 s future; samples without one are skipped
+``mode="soft"``: cross-entropy against a soft label around the end point,
+    -sum_j q_j log p_j,   q_j = softmax_j(-d_j^2 / (2 sigma^2)) over the valid candidates,
+d_j the candidate's distance (m) to the GT end point: candidates within about sigma of it share
+the label (a miss is > 2 m), so a near-miss is not penalised like a far one and every step
+trains several scores; as sigma -> 0 it becomes ``nll``.
+All three are averaged over the samples with a valid 3 s future; samples without one are skipped
 (the term is 0 when no sample is valid). Returns ``{"target": weight * loss}``.
 """
 
@@ -23,15 +28,25 @@ TARGET_KEYS = ("target_candidates", "target_logits", "target_mask")
 
 
 class TargetLoss(LossTerm):
-    """Args: weight (default 1.0), mode ("bce" default | "nll"), eps: probability clamp (1e-6)."""
+    """Args: weight (default 1.0), mode ("bce" default | "nll" | "soft"), eps: probability clamp
+    (1e-6), sigma: width (m) of the soft label (mode "soft", default 1.0)."""
 
     name = "target"
+    MODES = ("bce", "nll", "soft")
 
-    def __init__(self, weight: float = 1.0, mode: Literal["bce", "nll"] = "bce", eps: float = 1e-6):
+    def __init__(
+        self,
+        weight: float = 1.0,
+        mode: Literal["bce", "nll", "soft"] = "bce",
+        eps: float = 1e-6,
+        sigma: float = 1.0,
+    ):
         super().__init__()
-        if mode not in ("bce", "nll"):
-            raise ValueError(f"TargetLoss mode must be 'bce' or 'nll', got {mode!r}")
-        self.weight, self.mode, self.eps = weight, mode, eps
+        if mode not in self.MODES:
+            raise ValueError(f"TargetLoss mode must be one of {self.MODES}, got {mode!r}")
+        if sigma <= 0:
+            raise ValueError(f"TargetLoss sigma must be > 0, got {sigma}")
+        self.weight, self.mode, self.eps, self.sigma = weight, mode, eps, sigma
 
     def forward(self, outputs: dict[str, Tensor], batch: dict[str, Tensor]) -> dict[str, Tensor]:
         missing = [k for k in TARGET_KEYS if k not in outputs]
@@ -39,10 +54,15 @@ class TargetLoss(LossTerm):
             raise ValueError(f"TargetLoss needs a target planner's outputs; missing {missing}")
         cand, mask = outputs["target_candidates"], outputs["target_mask"]
         logits = outputs["target_logits"].masked_fill(~mask, torch.finfo(outputs["target_logits"].dtype).min)
-        label = nearest_candidate(cand, mask, batch["ego_future"][:, -1, :2])
+        end = batch["ego_future"][:, -1, :2]
+        label = nearest_candidate(cand, mask, end)
         log_p = logits.log_softmax(dim=-1)
         per_sample = -log_p.gather(1, label[:, None]).squeeze(1)
-        if self.mode == "bce":
+        if self.mode == "soft":
+            d2 = ((cand - end[:, None].to(cand)) ** 2).sum(-1)  # (B, N_t) m^2
+            q = (-d2 / (2 * self.sigma**2)).masked_fill(~mask, torch.finfo(d2.dtype).min).softmax(dim=-1)
+            per_sample = -(q * log_p.masked_fill(~mask, 0.0)).sum(dim=-1)
+        elif self.mode == "bce":
             negative = mask.clone()
             negative[torch.arange(len(label), device=label.device), label] = False
             log_not_p = torch.log1p(-log_p.exp().clamp(max=1.0 - self.eps))
