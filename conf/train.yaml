@@ -15,6 +15,7 @@ defaults:                       # composition order (later entries override earl
   - _self_                      # the keys below; the groups after it may override them
   - optional experiment: null   # a preset reproducing one row of the paper's tables (conf/experiment)
   - optional budget: null       # a training budget (data size, epochs, lr) over an experiment (conf/budget)
+  - optional hparams_search: null  # an Optuna hyper-parameter search over an experiment (conf/hparams_search)
   - optional debug: null        # fast_dev_run / tiny-limits presets (conf/debug)
 
 task_name: train                # first level of the run directory: ${paths.log_dir}/${task_name}/...
@@ -29,6 +30,9 @@ resume: false                   # true: continue <run dir>/checkpoints/last.ckpt
                                 # a finished run trains nothing); or a path to a .ckpt
 train: true                     # run trainer.fit
 test: false                     # after training, evaluate the best checkpoint on the test split
+optimized_metric: null          # what the job returns to a sweeper (conf/hparams_search sets it): a validation
+                                # key val/... as logged, its value after the last validation epoch, or
+                                # <checkpoint monitor>_best (e.g. val/loss_best): the best checkpoint's value
 nav_points: ${data.sample.nav.num_points}  # m, navigation points after the start the model is built for (the data's)
 
 optim:                          # AdamW + linear warm-up + cosine (ntt.lit.optim.OptimConfig)

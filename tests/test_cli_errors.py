@@ -1,6 +1,6 @@
 """User mistakes through the real CLIs (subprocess): one ``<tool>: error: ...`` line on stderr, no
-traceback, exit status 1; a multirun lists every failed job, keeps its log and marks it in the
-sweep's results table."""
+traceback, exit status 1; a multirun (an Optuna search too) lists every failed job, keeps its log
+and marks it in the sweep's results table."""
 
 from __future__ import annotations
 
@@ -55,6 +55,7 @@ def test_corrupt_scenarionet_pickle_is_one_line_naming_file_cause_and_switch(tmp
     [
         ("ntt-train", ["nav_points=7"], "navigation path length mismatch"),  # refused by check_config
         ("ntt-train", ["resume={notes}"], "resume: not a readable checkpoint"),
+        ("ntt-train", ["optimized_metric=test/all/l2_stp3_avg"], "a search optimises a validation metric"),
         ("ntt-eval", ["ckpt_path={notes}"], "{notes}"),
     ],
 )
@@ -84,3 +85,25 @@ def test_multirun_reports_every_failed_job_keeps_its_log_and_marks_it(data_root,
     assert rows[0]["val/all/l2_stp3_avg"] and not rows[0]["error"]
     assert all("navigation path length mismatch" in r["error"] for r in rows[1:])
     assert "failed" in (sweep / "results.md").read_text()
+
+
+def test_unknown_optimized_metric_is_one_line_listing_the_logged_keys(data_root, tmp_path):
+    args = ["experiment=quickstart", "optimized_metric=val/all/target_mis", "debug=fast_dev_run"]
+    line = error_line(run("ntt-train", *args, *tiny(data_root, tmp_path), cwd=tmp_path), "ntt-train")
+    assert "optimized_metric=val/all/target_mis was not logged (closest: val/all/target_miss" in line
+    assert "; the logged validation metrics: " in line and "val/loss, " in line
+
+
+def test_search_whose_trials_all_fail_lists_them(data_root, tmp_path):
+    # the trial stops at its first validation; Optuna then has no completed trial and stops too
+    args = ["-m", "hparams_search=target", "experiment=quickstart", "hydra.sweeper.n_trials=1"]
+    args += ["optimized_metric=val/all/target_mis", "debug=fast_dev_run"]
+    proc = run("ntt-train", *args, *tiny(data_root, tmp_path), cwd=tmp_path)
+    assert proc.returncode == 1, proc.stderr[-3000:]
+    sweep = tmp_path / "train" / "hparams_search" / "target_quickstart"
+    assert "ntt-train: 1 job(s) failed:\n  #0 [stage.weights.target=" in proc.stderr
+    assert f"(log: {sweep / '0' / 'train.log'})" in proc.stderr
+    assert "not logged" in (sweep / "0" / "train.log").read_text()
+    rows = list(csv.DictReader((sweep / "results.csv").open()))
+    assert [r["status"] for r in rows] == ["failed"]
+    assert rows[0]["error"].startswith("optimized_metric=val/all/target_mis was not logged (closest: ")

@@ -22,6 +22,7 @@ KEY = re.compile(r"^\s*(- )?[\w/@.\-]+:(\s|$)")
 # the training tree (conf/data and the model sub-groups belong to the data / model code)
 TRAINING_TREE = ("train.yaml", "eval.yaml", "model/default.yaml", "stage", "loss", "trainer", "logger")
 TRAINING_TREE += ("callbacks", "paths", "experiment", "debug", "hydra", "budget", "suite", "model/paper.yaml")
+TRAINING_TREE += ("hparams_search",)
 WIDE_PLANNERS = ("ntt", "no_target", "target_emb", "target_cmd", "vad")  # the planners with a token width
 
 

@@ -7,7 +7,8 @@
 * In a multirun (``-m``) a failing job does not stop the sweep: its traceback goes to its own log
   (``<job dir>/<task>.log``), ``on_failure(cfg, err)`` may record it (ntt-train: a ``status=failed``
   row in the sweep's results table), and after the last job every failed job is listed on stderr
-  and the tool exits with status 1.
+  and the tool exits with status 1. A failed job returns None, which the Optuna sweeper records
+  as a failed trial; the list is written also when the sweeper then stops with its own error.
 """
 
 from __future__ import annotations
@@ -91,11 +92,14 @@ def ntt_main(config_name: str, on_failure: Callable[[DictConfig, BaseException],
 
         @functools.wraps(task)
         def main() -> None:
-            hydra_main()
+            try:
+                hydra_main()
+            finally:  # also when the sweeper itself stops (an Optuna search whose every trial failed)
+                if failed:
+                    lines = [f"{Path(sys.argv[0]).name}: {len(failed)} job(s) failed:"]
+                    lines += [f"  #{f.num} [{f.overrides}]: {f.error} (log: {f.log_file})" for f in failed]
+                    sys.stderr.write("\n".join(lines) + "\n")
             if failed:
-                lines = [f"{Path(sys.argv[0]).name}: {len(failed)} job(s) failed:"]
-                lines += [f"  #{f.num} [{f.overrides}]: {f.error} (log: {f.log_file})" for f in failed]
-                sys.stderr.write("\n".join(lines) + "\n")
                 raise SystemExit(1)
 
         return main

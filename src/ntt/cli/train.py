@@ -4,13 +4,15 @@
     ntt-train experiment=table1_ntt init_from=logs/train/perception_seed0/checkpoints/last.ckpt
     ntt-train experiment=quickstart resume=true          # continue a killed run in the same dir
     ntt-train -m experiment=quickstart model/planner=ntt,no_target,vad seed=0,1
+    ntt-train -m hparams_search=target experiment=quickstart init_from=...   # an Optuna search
 
 Every job writes into its own deterministic run directory (``conf/hydra/default.yaml``): the
 resolved config (``.hydra/config.yaml`` and ``checkpoints/config.yaml``), checkpoints, logs, and
 one row of the results table (``results.csv`` / ``results.md``, in the sweep dir for ``-m``).
 ``resume=true`` keeps the run's metrics.csv history; resuming a finished run trains nothing and
 adds no row. A failed job of a multirun gets a ``status=failed`` row with its error, and the sweep
-goes on (:mod:`ntt.cli.errors`).
+goes on (:mod:`ntt.cli.errors`). A job returns the value of ``optimized_metric`` (a validation
+metric, :mod:`ntt.lit.optimized_metric`) to the sweeper, and its row has that column.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ from ntt.lit.config import adapt_to_planner, check_config, plain
 from ntt.lit.csv_logger import ResumableCSVLogger
 from ntt.lit.logging import append_results, is_table_metric, wandb_run_id
 from ntt.lit.module import NTTLitModule
+from ntt.lit.optimized_metric import OptimizedMetricCheck, best_metrics, optimized_value
 
 log = logging.getLogger(__name__)
 
@@ -64,10 +67,14 @@ def job_identity(cfg: DictConfig) -> dict[str, Any]:
 
 
 def results_row(cfg: DictConfig, trainer: pl.Trainer, metrics: dict[str, float]) -> dict[str, Any]:
-    """One results-table row: the job's identity, its best checkpoint and its final metrics."""
+    """One results-table row: the job's identity, its best checkpoint, its final metrics and the
+    value of ``optimized_metric`` (ValueError when it was not logged)."""
     ckpt = trainer.checkpoint_callback
     row = {**job_identity(cfg), "status": "ok", "best_ckpt": getattr(ckpt, "best_model_path", "") or ""}
     row.update({k: round(v, 6) for k, v in sorted(metrics.items()) if is_table_metric(k)})
+    if cfg.optimized_metric is not None:
+        value = optimized_value(cfg.optimized_metric, metrics | best_metrics(trainer))
+        row[cfg.optimized_metric] = round(value, 6)
     return row
 
 
@@ -79,7 +86,8 @@ def results_dir(run_dir: Path) -> Path:
 
 
 def train(cfg: DictConfig) -> dict[str, float]:
-    """Check the config, build data / module / trainer, fit (and test); return the final metrics."""
+    """Check the config, build data / module / trainer, fit (and test); return the final metrics
+    (with ``<monitor>_best``, the best checkpoint's monitored value)."""
     adapt_to_planner(cfg)
     check_config(cfg)
     pl.seed_everything(int(cfg.seed), workers=True)
@@ -104,6 +112,8 @@ def train(cfg: DictConfig) -> dict[str, float]:
     if cfg.init_from is not None and ckpt_path is None:
         init_from(module, cfg.init_from, strict=bool(cfg.get("init_from_strict", True)))
     callbacks = [hydra.utils.instantiate(c) for c in (cfg.get("callbacks") or {}).values() if c is not None]
+    if cfg.optimized_metric is not None:
+        callbacks.append(OptimizedMetricCheck(cfg.optimized_metric))
     loggers = build_loggers(cfg, run_dir, resumed)
     trainer: pl.Trainer = hydra.utils.instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False)
 
@@ -127,7 +137,7 @@ def train(cfg: DictConfig) -> dict[str, float]:
         import wandb
 
         wandb.finish()
-    return metrics
+    return metrics | best_metrics(trainer)
 
 
 def record_failure(cfg: DictConfig, err: BaseException) -> None:
@@ -140,9 +150,9 @@ def record_failure(cfg: DictConfig, err: BaseException) -> None:
 
 @ntt_main("train", on_failure=record_failure)
 def main(cfg: DictConfig) -> float | None:
-    """Entry point; returns the stage's monitored metric (for sweepers) when it was logged."""
+    """Entry point; returns the value of ``optimized_metric`` (for a sweeper), None when it is null."""
     metrics = train(cfg)
-    return metrics.get(cfg.stage.monitor)
+    return None if cfg.optimized_metric is None else optimized_value(cfg.optimized_metric, metrics)
 
 
 if __name__ == "__main__":

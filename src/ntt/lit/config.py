@@ -12,6 +12,7 @@ from omegaconf import DictConfig, OmegaConf, open_dict
 
 from ntt.data.splits import sample_config
 from ntt.lit.objective import check_weights
+from ntt.lit.optimized_metric import check_optimized_metric
 from ntt.paths import conf_dir  # noqa: F401  (re-exported: the CLIs and tests import it from here)
 
 log = logging.getLogger(__name__)
@@ -35,7 +36,7 @@ def check_config(cfg: DictConfig) -> None:
     """ValueError with a plain message for a config that must not start training: a negative or
     missing stage weight, a planner loss while the planner is off, a navigation-path length m that
     differs between model and data, training a planner without learnt parameters, a missing
-    ``init_from`` checkpoint."""
+    ``init_from`` checkpoint, an ``optimized_metric`` that is not a validation metric."""
     weights = check_weights(cfg.stage.weights, f"stage={cfg.stage.name}: stage.weights")
     if not cfg.stage.run_planner and any(weights.get(g, 0.0) > 0 for g in PLANNER_GROUPS):
         raise ValueError(
@@ -54,6 +55,9 @@ def check_config(cfg: DictConfig) -> None:
             f"init_from: checkpoint not found: {cfg.init_from} (train stage 1 first, e.g. "
             "`ntt-train experiment=perception`, or pass init_from=null to start from scratch)"
         )
+    if cfg.get("optimized_metric") is not None:
+        monitor = OmegaConf.select(cfg, "callbacks.model_checkpoint.monitor")
+        check_optimized_metric(str(cfg.optimized_metric), monitor)
 
 
 def check_planner_trainable(cfg: DictConfig, weights: dict[str, float]) -> None:
