@@ -3,6 +3,7 @@
 # sweeper): the end-to-end stage, objective the validation target miss rate (% of samples whose
 # chosen target is > 2 m from the GT 3 s end point). One trial = one stage-2 training; run it as
 #   ntt-train -m hparams_search=target experiment=quickstart init_from=<stage-1 run>/checkpoints/last.ckpt
+# The experiment's other keys stay (experiment=quickstart: the ego-status input, a LEAK, is on).
 # Sweep dir: ${paths.log_dir}/train/hparams_search/target_<name>; trials in its subfolders 0, 1, ...
 # (results.csv / .md with each trial's overrides and metrics, optimization_results.yaml: the best).
 defaults:                       # composition order (later entries override earlier ones)
