@@ -28,7 +28,8 @@ hydra:                          # Hydra's settings (conf/hydra/default.yaml) for
       n_startup_trials: 5       # random trials before TPE starts modelling
     params:                     # the search space: one Hydra override per key
       stage.weights.target: tag(log, interval(0.05, 1.0))  # w_t, the target group's weight (conf/stage/e2e.yaml: 0.2)
-      loss.target.target.mode: choice(bce, nll)  # L_target: bce (paper) | nll (DenseTNT) (conf/loss/target.yaml)
+      loss.target.target.mode: choice(bce, nll, soft)  # L_target: bce (paper) | nll (DenseTNT) | soft (Gaussian label) (conf/loss/target.yaml)
       model/planner/candidates: choice(cpu, dense)  # candidate preset: cpu (2 m spacing, ~260) | dense (1 m, ~1000)
       model.planner.teacher_forcing: choice(true, false)  # completion trained on the GT-nearest candidate | the predicted one
+      model.planner.path_features: choice(true, false)  # target head reads arc length along / distance from the nav path | positions only
       optim.lr: tag(log, interval(1.0e-4, 3.0e-3))  # peak learning rate (quickstart: 1e-3)
