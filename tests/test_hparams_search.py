@@ -90,7 +90,7 @@ def test_every_search_space_value_is_one_the_config_takes(search):
 def test_every_search_objective_is_a_key_its_run_logs(search):
     cfg = compose_search(search, f"experiment={EXPERIMENT[search]}")
     check_config(cfg)  # a validation key; a _best only of the checkpoint's monitor
-    suite = EvalSuite(**OmegaConf.to_container(cfg.suite))
+    suite = EvalSuite(**{**OmegaConf.to_container(cfg.suite), "perception": False})  # planning keys
     batch = fake_batch(B=2)
     gt = batch["ego_future"][..., :2]
     suite.update({"plan": gt, "target_point": gt[:, -1]}, batch)
@@ -107,6 +107,7 @@ def test_target_search_minimises_the_target_miss_rate_over_the_target_knobs():
         "loss.target.target.mode",
         "model/planner/candidates",
         "model.planner.teacher_forcing",
+        "model.planner.path_features",
         "optim.lr",
     }
 

@@ -59,10 +59,10 @@ def test_candidates_on_decoded_centerline_offsets_and_forward_region():
     for x in range(0, 39):
         for dy in (0.0, -2.0, -1.0, 1.0, 2.0):
             assert _has(c0, (float(x), 2.0 + dy)), (x, dy)
-    # the forward region grid (2 m grid from (2, -8) to (44, 8); where it meets a lane point the
+    # the forward region grid (2 m grid from (2, -8) to (50, 8); where it meets a lane point the
     # two coincide exactly here)
     grid = forward_grid(cfg, torch.device("cpu"), torch.float32)
-    assert len(grid) == 22 * 9
+    assert len(grid) == 25 * 9
     assert all(_has(c0, tuple(p.tolist())) for p in grid)
     # nothing from the divider (y = -14) or the unsure centerline (y = 12)
     assert (c0[:, 1] > -9.0).all() and (c0[:, 1] < 9.0).all()
@@ -176,7 +176,7 @@ def test_cpu_default_is_coarser_than_dense():
     logits, points = random_map(B=2, Q=8, seed=4)
     n_cpu = int(TargetCandidateSampler()(logits, points)[1].sum())
     n_dense = int(TargetCandidateSampler(DENSE)(logits, points)[1].sum())
-    assert 0 < n_cpu < n_dense / 2
+    assert 0 < n_cpu < 0.7 * n_dense  # the same 2 m forward grid; fewer points along and beside the lines
 
 
 def test_presets_match_the_config_defaults_and_compose():

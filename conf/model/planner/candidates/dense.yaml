@@ -6,7 +6,7 @@ centerline_class: 3             # map class index of centerlines
 spacing: 1.0                    # max candidate spacing along a centerline (m, DenseTNT)
 lateral_offsets: [-2.0, -1.0, 1.0, 2.0]  # sideways shifts around every centerline point (m, + = left; DenseTNT's +-2 m at 1 m)
 max_subdivisions: 16            # cap on points per centerline segment (bounds memory on garbage maps)
-forward_x: [2.0, 44.0]          # forward region grid, longitudinal extent (m; 3 s at ~15 m/s)
+forward_x: [2.0, 50.0]          # forward region grid, longitudinal extent (m; 3 s at ~17 m/s; DenseTNT: 2 .. 44)
 forward_y: [-8.0, 8.0]          # forward region grid, lateral extent (m)
 forward_spacing: 2.0            # forward region grid spacing (m)
 x_range: [-10.0, 50.0]          # candidates outside this x range are dropped (m)

@@ -45,9 +45,11 @@ class CandidateConfig:
     max_subdivisions: cap on the points per centerline segment (16), bounding memory for
         garbage predictions early in training (spacing then exceeds ``spacing`` only on
         segments longer than 16 * spacing).
-    forward_x, forward_y: extent of the forward region grid ((4, 44) m ahead: 3 s at ~15 m/s,
-        [(2, 44)]; (-8, 8) m sideways), both ends included.
-    forward_spacing: grid spacing of the forward region (4.0 m; [2.0]).
+    forward_x, forward_y: extent of the forward region grid ((2, 50) m ahead: 3 s at ~17 m/s,
+        real driving's top speed in the nuScenes scenes, [(2, 44)]; (-8, 8) m sideways), both
+        ends included.
+    forward_spacing: grid spacing of the forward region (2.0 m; [2.0]): every end point in the
+        region has a candidate within 1.5 m, so a target can hit (< 2 m) where no lane is decoded.
     x_range, y_range: candidates outside are dropped ((-10, 50) and (-20, 20) m).
     dedup_resolution: cell size for merging near-duplicate candidates (1.5 m, the lateral offset;
         [0.5]).
@@ -58,9 +60,9 @@ class CandidateConfig:
     spacing: float = 2.0
     lateral_offsets: tuple[float, ...] = (-1.5, 1.5)
     max_subdivisions: int = 16
-    forward_x: tuple[float, float] = (4.0, 44.0)
+    forward_x: tuple[float, float] = (2.0, 50.0)
     forward_y: tuple[float, float] = (-8.0, 8.0)
-    forward_spacing: float = 4.0
+    forward_spacing: float = 2.0
     x_range: tuple[float, float] = (-10.0, 50.0)
     y_range: tuple[float, float] = (-20.0, 20.0)
     dedup_resolution: float = 1.5
