@@ -2,6 +2,7 @@
 #   ntt-eval ckpt_path=logs/train/quickstart_seed0/checkpoints/last.ckpt
 #   ntt-eval ckpt_path=<perception ckpt> planner=nav_follow        # a rule-based planner on its perception
 #   ntt-eval ckpt_path=... perturbation.lateral_m=5                 # a wrong navigation path at test time
+#   ntt-eval ckpt_path=... perturbation.exit_swap=true              # the counterfactual route (decision samples)
 #   ntt-eval ckpt_path=... data=scenarionet data.dir=<pkl folder>   # another data set (conf/data group)
 # The checkpoint's saved config may name only ntt classes (checked before anything is built).
 defaults:                       # composition order (later entries override earlier ones)
@@ -31,4 +32,5 @@ perturbation:                   # test-time navigation-path error (ntt.evaluatio
   longitudinal_m: 0.0           # shift along the path (m)
   drop_points: 0                # interior path points replaced by interpolation
   wrong_turn: false             # mirror the route's first turn (or add one)
+  exit_swap: false              # decision samples: the path through another exit of the junction ahead
   seed: 0                       # seeds the per-sample choices

@@ -62,6 +62,18 @@ def fake_batch(B: int = 2, M: int = 5, A: int = 4, seed: int = 0) -> dict[str, t
     nav_path[..., 1] = _uniform(g, (B, 1), -1.0, 1.0)
 
     raster = (torch.rand(B, 8, 120, 60, generator=g) > 0.8).float()
+    # Decision keys (drawn without g, so the keys above keep their values): sample 0 is a decision
+    # sample at a junction 10 m ahead, exit 0 (the route's) straight on, exit 1 to the left.
+    decision = torch.arange(B) == 0
+    s20 = torch.linspace(0.0, 1.0, 20)
+    straight = torch.stack([10.0 + 50.0 * s20, torch.zeros(20)], -1)
+    left = torch.stack(
+        [10.0 + 10.0 * s20.mul(math.pi / 2).sin(), 10.0 - 10.0 * s20.mul(math.pi / 2).cos()], -1
+    )
+    exit_lanes = torch.stack([straight, left])[None].repeat(B, 1, 1, 1)
+    turn_path = nav_path.clone()
+    turn_path[:, 3:, 0], turn_path[:, 3:, 1] = 14.0, torch.arange(8, dtype=torch.float32) * 5.0
+    exit_nav = torch.stack([nav_path, turn_path], 1)
     return {
         "map_points": map_points,
         "map_class": torch.randint(0, 4, (B, M), generator=g),
@@ -83,4 +95,10 @@ def fake_batch(B: int = 2, M: int = 5, A: int = 4, seed: int = 0) -> dict[str, t
         "raster": raster,
         "ego_size": torch.tensor([[4.084, 1.85]]).expand(B, 2).clone(),
         "meta": torch.stack([torch.arange(B), torch.zeros(B, dtype=torch.int64)], -1),
+        "decision": decision,
+        "exit_nav": exit_nav,
+        "exit_mask": decision[:, None].expand(B, 2).clone(),
+        "exit_lanes": exit_lanes,
+        "exit_lane_exit": torch.tensor([[0, 1]]).expand(B, 2).clone(),
+        "exit_lane_mask": decision[:, None].expand(B, 2).clone(),
     }

@@ -34,6 +34,17 @@ def fake_sample(rng: np.random.Generator, M: int, A: int, meta: tuple[int, int] 
         "raster": (rng.random((8, 120, 60)) > 0.9).astype(np.uint8) * 255,
         "ego_size": np.array([4.084, 1.85], dtype=f32),
         "meta": np.array(meta, dtype=np.int64),
+        **fake_exits(rng, int(rng.integers(2, 4)) if rng.random() > 0.5 else 0),
+    }
+
+
+def fake_exits(rng: np.random.Generator, X: int) -> dict:
+    """The decision keys of a sample with X exits (X = 0: not a decision sample), one lane each."""
+    return {
+        "decision": np.array(X > 0),
+        "exit_nav": rng.normal(size=(X, 11, 2)).astype(np.float32),
+        "exit_lanes": rng.normal(size=(X, 20, 2)).astype(np.float32),
+        "exit_lane_exit": np.arange(X, dtype=np.int64),
     }
 
 

@@ -10,6 +10,7 @@ from fake_batch import fake_batch
 from torchmetrics import Metric
 
 from ntt.metrics.detection_ap import DetectionAP
+from ntt.metrics.exits import ExitMatch
 from ntt.metrics.heading import HeadingError
 from ntt.metrics.map_ap import MapAP
 from ntt.metrics.motion import MotionMetrics
@@ -28,6 +29,8 @@ def _scene(seed: int = 0):
     g = torch.Generator().manual_seed(seed + 100)
     batch["turning"] = torch.arange(B) % 2 == 0  # LEAK (from GT future) stand-in: selects subsets
     batch["command"] = torch.arange(B) % 3  # LEAK stand-in
+    batch["decision"] = torch.arange(B) % 4 < 2
+    batch["exit_mask"] = batch["exit_lane_mask"] = batch["decision"][:, None].expand(B, 2).clone()
     batch["ego_future_mask"][1, 5] = False  # one sample without a full future
     batch["map_class"][:, :2] = 1  # some road boundaries
     batch["raster"][:, 0] = (torch.rand(B, 120, 60, generator=g) > 0.2).float()
@@ -74,6 +77,17 @@ def _individual(outputs, batch):
         ),
         (HeadingError(), (plan, gt, gm, batch["nav_path"])),
         (TargetError(), (outputs["target_point"], gt, gm)),
+        (
+            ExitMatch(),
+            (
+                plan,
+                gm,
+                batch["decision"],
+                batch["exit_lanes"],
+                batch["exit_lane_exit"],
+                batch["exit_lane_mask"],
+            ),
+        ),
         (
             MapAP(),
             (
@@ -164,7 +178,7 @@ def test_reference_nav_defaults_to_the_batch_path_and_is_used():
     default, given, shifted = (EvalSuite(perception=False, subsets=("all",)) for _ in range(3))
     default.update(outputs, batch)
     given.update(outputs, batch, reference_nav=batch["nav_path"])
-    assert default.compute() == given.compute()
+    _same(default.compute(), given.compute())
     turned = batch["nav_path"].flip(1)  # the same path driven the other way: ~180 deg off
     shifted.update(outputs, batch, reference_nav=turned)
     assert shifted.compute()["all/heading_err_deg"] > default.compute()["all/heading_err_deg"] + 90
@@ -278,7 +292,12 @@ def test_every_metric_syncs_by_sum_or_cat():
 
 
 def test_subset_masks_hand_worked():
-    batch = {"turning": torch.tensor([True, False, True]), "command": torch.tensor([0, 2, 1])}
+    batch = {
+        "ego_future_mask": torch.ones(3, 6, dtype=torch.bool),
+        "turning": torch.tensor([True, False, True]),
+        "command": torch.tensor([0, 2, 1]),
+        "decision": torch.tensor([False, True, True]),
+    }
     masks = subset_masks(batch)
     assert list(masks) == list(SUBSETS)
     assert masks["all"].tolist() == [True, True, True]
@@ -293,6 +312,9 @@ def test_subset_masks_hand_worked():
         True,
     ]
     assert masks["cmd_straight"].tolist() == [False, True, False]
+    assert masks["decision"].tolist() == [False, True, True]
     assert list(subset_masks(batch, ("turning",))) == ["turning"]
+    del batch["decision"]  # data without the key serves every other subset
+    assert subset_masks(batch, ("all", "turning"))["all"].tolist() == [True, True, True]
     with pytest.raises(ValueError, match="subsets"):
         subset_masks(batch, ("night",))

@@ -59,7 +59,9 @@ def test_robustness_grid_and_curves_put_the_clean_value_at_zero_of_every_family(
         ("longitudinal", 5.0),
         ("dropped", 2.0),
         ("wrong_turn", 1.0),
+        ("exit_swap", 1.0),
     ]
+    assert grid[-1].name == "exit_swap" and not grid[-1].moves_path
     records = [
         {"planner": "ntt", "perturbation": p, "metrics": {"m": float(i) + s}}
         for i, p in enumerate(grid)
@@ -72,5 +74,6 @@ def test_robustness_grid_and_curves_put_the_clean_value_at_zero_of_every_family(
         (2.0, 3.0, pytest.approx(math.sqrt(2.0))),
     ]
     assert c["wrong_turn"][0][:2] == (0.0, 1.0) and c["wrong_turn"][1][:2] == (1.0, 6.0)
+    assert c["exit_swap"][0][:2] == (0.0, 1.0) and c["exit_swap"][1][:2] == (1.0, 7.0)
     with pytest.raises(ValueError, match="more than one"):
         family_of(NavPerturbation(lateral_m=1.0, drop_points=2))

@@ -28,6 +28,10 @@ CONTRACT = {  # key: (shape with -1 for M / A, dtype), docs/architecture.md
     "raster": ((8, 120, 60), np.uint8),
     "ego_size": ((2,), np.float32),
     "meta": ((2,), np.int64),
+    "decision": ((), np.bool_),
+    "exit_nav": ((-3, 11, 2), np.float32),
+    "exit_lanes": ((-4, 20, 2), np.float32),
+    "exit_lane_exit": ((-4,), np.int64),
 }
 
 
@@ -37,7 +41,8 @@ def test_every_sample_follows_the_contract():
     assert [int(s["meta"][1]) for s in samples] == list(range(15, 170, 5))
     for s in samples:
         assert set(s) == set(CONTRACT)
-        sizes = {-1: len(s["map_class"]), -2: len(s["agent_class"])}
+        sizes = {-1: len(s["map_class"]), -2: len(s["agent_class"]), -3: len(s["exit_nav"])}
+        sizes[-4] = len(s["exit_lane_exit"])
         for key, (shape, dtype) in CONTRACT.items():
             assert s[key].dtype == dtype, key
             assert s[key].shape == tuple(sizes.get(d, d) for d in shape), key

@@ -4,5 +4,7 @@ ego_length: 4.084               # ego box length (m, nuScenes ego; ntt.vocabular
 ego_width: 1.85                 # ego box width (m, nuScenes ego; ntt.vocabulary.EGO_WIDTH)
 collision_modes: [box, vad]     # box: exact oriented boxes; vad: VAD's occupancy grid
 perception: true                # also map AP, detection AP and motion metrics
-subsets: [all, turning, straight, cmd_right, cmd_left, cmd_straight]  # ntt.metrics.subsets.SUBSETS (turning / cmd_*: LEAK-selected)
+subsets: [all, turning, decision, straight, cmd_right, cmd_left, cmd_straight]  # ntt.metrics.subsets.SUBSETS (turning / cmd_*: LEAK-selected)
 target: true                    # target_err / target_miss where the planner outputs a target point
+exit_radius_m: 2.5              # exit_*: a plan ending farther than this from every exit lane ends in no exit (m)
+exit_separation_m: 1.0          # ... or one ending less than this nearer one exit than the next (m)

@@ -2,6 +2,7 @@
 
     ntt-eval ckpt_path=logs/train/quickstart_seed0/checkpoints/last.ckpt
     ntt-eval ckpt_path=... split=val planner=const_vel perturbation.lateral_m=2
+    ntt-eval ckpt_path=... perturbation.exit_swap=true     # decision samples: another exit's path
     ntt-eval ckpt_path=... data=scenarionet data.dir=/path/to/pkls batch_size=8
 
 The checkpoint's config (its only hyperparameter, checked to name only ``ntt`` classes) rebuilds
@@ -42,6 +43,8 @@ MAIN = [*horizon_columns("l2_stp3", "L2", "m"), *horizon_columns("col_box", "col
 MAIN += [
     Column("col_vad_avg", "col vad avg (%)"),
     Column("l2_uniad_avg", "L2@t avg (m)"),
+    Column("exit_match", "exit match (%)", digits=1),
+    Column("exit_swap_follow", "exit swap follow (%)", digits=1),
     Column("n", "samples", digits=0),
 ]
 
@@ -102,7 +105,7 @@ def evaluate(cfg: DictConfig) -> dict[str, float]:
     compared = {name: [result.metrics[MODEL]], "const_vel": [result.metrics["const_vel"]]}
     comparison = "".join(
         f"\n{subset}:\n\n" + markdown_table(compared, MAIN, subset=subset, digits=3)
-        for subset in ("all", "turning")
+        for subset in ("all", "turning", "decision")
     )
     (out_dir / "comparison.md").write_text(comparison)
     flat = {f"{cfg.split}/{k}": v for k, v in result.metrics[MODEL].items()}

@@ -13,7 +13,8 @@ from ntt.data.errors import CacheError
 from ntt.data.shards import RAGGED_GROUPS, RAGGED_KEYS, num_rows, offsets_key, open_shard
 from ntt.data.storage import read_manifest, verify_split
 
-MASK_KEYS = {"map": "map_mask", "agent": "agent_mask"}  # batch key of each ragged group's mask
+# batch key of each ragged group's mask
+MASK_KEYS = {"map": "map_mask", "agent": "agent_mask", "exit": "exit_mask", "exit_lane": "exit_lane_mask"}
 
 
 class ShardDataset(Dataset):
@@ -84,7 +85,8 @@ def collate_samples(
     """Sample dicts -> a batch of torch tensors with a leading batch dim B.
 
     Ragged keys are zero-padded to the batch's largest count (at least 1, so that no dim is
-    empty) and get a mask: ``map_mask`` (B, M) and ``agent_mask`` (B, A) bool, True = real.
+    empty) and get a mask: ``map_mask`` (B, M), ``agent_mask`` (B, A), ``exit_mask`` (B, X) and
+    ``exit_lane_mask`` (B, K) bool, True = real.
     ``raster`` becomes float32 in [0, 1] (:func:`raster_to_float`); with ``float_raster=False``
     it stays uint8 (0 / 255) for the caller to convert after the batch crossed a process or
     device boundary, 4x smaller (what :class:`~ntt.data.datamodule.NTTDataModule` does).

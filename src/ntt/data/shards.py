@@ -1,10 +1,10 @@
 """The shard file format: many Samples in one uncompressed ``.npz``.
 
 A shard holds N samples. A fixed-shape key (``raster``, ``ego_future`` ...) is stored stacked,
-shape ``(N, ...)``. The ragged keys of a group (``map_*``: M elements, ``agent_*``: A agents; see
-:data:`RAGGED_GROUPS`) are concatenated along their first axis, shape ``(sum M, ...)``, with an
-offsets array ``_offsets_<group>`` of shape ``(N + 1,)`` int64: sample ``i`` owns rows
-``offsets[i]:offsets[i + 1]``.
+shape ``(N, ...)``. The ragged keys of a group (``map_*``: M elements, ``agent_*``: A agents,
+``exit_nav``: X exits, ``exit_lane*``: K exit lanes; see :data:`RAGGED_GROUPS`) are concatenated
+along their first axis, shape ``(sum M, ...)``, with an offsets array ``_offsets_<group>`` of
+shape ``(N + 1,)`` int64: sample ``i`` owns rows ``offsets[i]:offsets[i + 1]``.
 
 The archive is written uncompressed (``np.savez``) so that :func:`open_shard` can map every
 member straight from the file (``mmap``, read-only): opening a shard costs no copy, and the OS
@@ -28,6 +28,8 @@ from ntt.data.errors import CacheError
 RAGGED_GROUPS: dict[str, tuple[str, ...]] = {
     "map": ("map_points", "map_class"),
     "agent": ("agent_box", "agent_vel", "agent_class", "agent_future", "agent_future_mask"),
+    "exit": ("exit_nav",),
+    "exit_lane": ("exit_lanes", "exit_lane_exit"),
 }
 RAGGED_KEYS: dict[str, str] = {k: g for g, keys in RAGGED_GROUPS.items() for k in keys}
 _LOCAL_HEADER = 30  # size of a zip local file header before its name and extra field

@@ -1,7 +1,9 @@
 """Statistics of a built split, read straight from its shards (numpy only, no per-sample loop).
 
 Per split: scenarios, samples, the fraction of turning samples and the command histogram
-(**both LEAK: from the ground-truth future**; here they only describe the data), agents and map
+(**both LEAK: from the ground-truth future**; here they only describe the data), the fraction of
+decision samples (from the route, the lane graph and the ego's past) and their mean number of
+exits, agents and map
 elements per sample (mean / p50 / p95), ego speed (mean / p95, m/s, from the ego status) and the
 navigation-path error applied (mean |lateral bias|, |longitudinal shift|, RMS jitter, m).
 """
@@ -42,6 +44,8 @@ def split_stats(split_dir: str | Path, verify: bool = True) -> dict:
         "scenarios": manifest["num_scenarios"],
         "samples": manifest["num_samples"],
         "turning_fraction": _mean(column("turning")),
+        "decision_fraction": _mean(column("decision")),
+        "exits_per_decision_sample": _mean(counts("exit")[column("decision").astype(bool)]),
         "commands": {name: int(np.sum(command == c)) for c, name in enumerate(COMMANDS)},
         "agents_per_sample": _summary(counts("agent"), (50, 95)),
         "map_elements_per_sample": _summary(counts("map"), (50, 95)),
@@ -69,6 +73,8 @@ def stats_rows(stats: Sequence[dict]) -> tuple[list[str], list[list[str]]]:
         ("scenarios", lambda s: s["scenarios"]),
         ("samples", lambda s: s["samples"]),
         ("turning fraction (LEAK: GT future)", lambda s: s["turning_fraction"]),
+        ("decision fraction", lambda s: s["decision_fraction"]),
+        ("exits / decision sample", lambda s: s["exits_per_decision_sample"]),
         *[(f"command {n} (LEAK: GT future)", lambda s, n=n: s["commands"][n]) for n in COMMANDS],
         *[(f"agents / sample {k}", lambda s, k=k: s["agents_per_sample"][k]) for k in ("mean", "p50", "p95")],
         *[(f"map elements / sample {k}", lambda s, k=k: s["map_elements_per_sample"][k])

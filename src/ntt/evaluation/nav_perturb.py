@@ -3,6 +3,12 @@
 Applied to a collated batch's ``nav_path`` (B, m + 1, 2) (ego frame, meters) before the model
 sees it; the model keeps getting m + 1 points. In the order applied:
 
+0. **exit swap** (``exit_swap``, the counterfactual of the decision samples,
+   :mod:`ntt.sample.decision`): on each decision sample the path is replaced by the stored path
+   through another legal exit of the junction ahead (``exit_nav[j]``, j >= 1 drawn per sample
+   among the sample's other exits; the same road-level path and noise up to the junction entry),
+   and ``nav_exit`` (B,) int64 records j (0 on the other samples, whose path is kept). It needs
+   the batch's exit keys, so :func:`perturb_batch` applies it, not :func:`perturb_nav_path`.
 1. **wrong turn** (``wrong_turn``): the route turns the other way. At the first path point where
    the direction has turned by more than ``turn_angle_deg`` from the initial direction (that of
    the first segment), the rest of the path is mirrored about the incoming direction line (the
@@ -22,10 +28,11 @@ sees it; the model keeps getting m + 1 points. In the order applied:
    linear interpolation between their nearest kept neighbours (by index: a coarser route
    resampled at the original spacing); the end points are always kept.
 
-Every random choice (a side, the dropped points) is drawn from a hash of (``seed``, ``meta[i]``)
-(the scenario index and key-frame step of sample i), so a sample's perturbation does not depend
-on the batch size, the batch order or the device. A zero perturbation returns ``nav_path`` itself.
-Everything is vectorised over the batch.
+Every random choice (a side, the dropped points, the swapped-in exit) is drawn from a hash of
+(``seed``, ``meta[i]``) (the scenario index and key-frame step of sample i), so a sample's
+perturbation does not depend on the batch size, the batch order or the device. A zero
+perturbation returns the batch itself (:func:`perturb_batch`) and ``nav_path`` itself
+(:func:`perturb_nav_path`). Everything is vectorised over the batch.
 """
 
 from __future__ import annotations
@@ -40,7 +47,7 @@ from torch import Tensor
 from ntt.planning.polyline import arc_lengths, check_polylines, left_normals, points_at
 
 # streams of the per-sample hash, one per random choice
-_LATERAL_SIDE, _DROP_ORDER, _TURN_SIDE = 1, 2, 3
+_LATERAL_SIDE, _DROP_ORDER, _TURN_SIDE, _EXIT_CHOICE = 1, 2, 3, 4
 
 
 @dataclass
@@ -51,6 +58,7 @@ class NavPerturbation:
     longitudinal_m: shift s along the path (m; > 0 forwards, < 0 backwards; 0: none).
     drop_points: interior points replaced by interpolation (0: none; at most m - 1).
     wrong_turn: mirror the path's turn (or add one) (False: none).
+    exit_swap: on decision samples, the path through another exit of the junction ahead (False: none).
     seed: seed of the per-sample draws (0).
     turn_angle_deg: a path has turned once its direction differs from the initial one by more
         than this (30 deg).
@@ -62,6 +70,7 @@ class NavPerturbation:
     longitudinal_m: float = 0.0
     drop_points: int = 0
     wrong_turn: bool = False
+    exit_swap: bool = False
     seed: int = 0
     turn_angle_deg: float = 30.0
     turn_after_m: float = 15.0
@@ -76,15 +85,22 @@ class NavPerturbation:
             raise ValueError(f"NavPerturbation.turn_after_m must be >= 0, got {self.turn_after_m}")
 
     @property
+    def moves_path(self) -> bool:
+        """True when a path error of steps 1-4 is set (:func:`perturb_nav_path` changes the path)."""
+        return bool(self.lateral_m or self.longitudinal_m or self.drop_points or self.wrong_turn)
+
+    @property
     def is_identity(self) -> bool:
-        """True when nothing is perturbed (:func:`perturb_nav_path` returns its input)."""
-        return not (self.lateral_m or self.longitudinal_m or self.drop_points or self.wrong_turn)
+        """True when nothing is perturbed (:func:`perturb_batch` returns its input)."""
+        return not (self.moves_path or self.exit_swap)
 
     @property
     def name(self) -> str:
         """A short name for tables and metric keys, e.g. ``lateral_2m``, ``longitudinal_-5m``,
-        ``drop_3+wrong_turn``, ``lateral_1.5m_seed1``; ``clean`` for the zero perturbation."""
-        parts = [f"lateral_{self.lateral_m:g}m"] if self.lateral_m else []
+        ``drop_3+wrong_turn``, ``exit_swap``, ``lateral_1.5m_seed1``; ``clean`` for the zero
+        perturbation."""
+        parts = ["exit_swap"] if self.exit_swap else []
+        parts += [f"lateral_{self.lateral_m:g}m"] if self.lateral_m else []
         parts += [f"longitudinal_{self.longitudinal_m:g}m"] if self.longitudinal_m else []
         parts += [f"drop_{self.drop_points}"] if self.drop_points else []
         parts += ["wrong_turn"] if self.wrong_turn else []
@@ -93,10 +109,48 @@ class NavPerturbation:
         return "+".join(parts) + (f"_seed{self.seed}" if self.seed else "")
 
 
+def perturb_batch(batch: dict[str, Tensor], p: NavPerturbation) -> dict[str, Tensor]:
+    """The batch with its ``nav_path`` perturbed by ``p`` (steps 0-4 of the module docstring;
+    with ``exit_swap`` also ``nav_exit``); ``batch`` itself when ``p`` is the identity."""
+    if p.is_identity:
+        return batch
+    out = dict(batch)
+    if p.exit_swap:
+        missing = [k for k in ("decision", "exit_nav", "exit_mask") if k not in batch]
+        if missing:
+            raise ValueError(f"exit_swap needs the decision keys {missing}: rebuild the data (ntt-data)")
+        keys = batch["meta"].cpu().numpy().astype(np.uint64)
+        out["nav_path"], out["nav_exit"] = swap_exit(
+            batch["nav_path"], batch["exit_nav"], batch["exit_mask"], batch["decision"], keys, p.seed
+        )
+    out["nav_path"] = perturb_nav_path(out["nav_path"], batch["meta"], p)
+    return out
+
+
+def swap_exit(
+    nav_path: Tensor, exit_nav: Tensor, exit_mask: Tensor, decision: Tensor, keys: np.ndarray, seed: int
+) -> tuple[Tensor, Tensor]:
+    """Step 0: (path (B, m + 1, 2), nav_exit (B,) int64). nav_path (B, m + 1, 2); exit_nav
+    (B, X, m + 1, 2) and exit_mask (B, X) bool, the exits' paths (exit 0: the route's); decision
+    (B,) bool; keys (B, 2) uint64 (meta). On a decision sample with n >= 2 exits, exit j = 1 +
+    (hash mod (n - 1)) is swapped in; the other samples keep their path (nav_exit 0)."""
+    count = exit_mask.sum(dim=1).cpu().numpy().astype(np.int64)
+    swap = decision.bool().cpu().numpy() & (count >= 2)
+    draw = (sample_hash(keys, seed, _EXIT_CHOICE) % np.maximum(count - 1, 1).astype(np.uint64)).astype(
+        np.int64
+    )
+    j = torch.from_numpy(np.where(swap, 1 + draw, 0)).to(nav_path.device)
+    picked = exit_nav.gather(
+        1, j.clamp_max(exit_nav.shape[1] - 1)[:, None, None, None].expand(-1, 1, *exit_nav.shape[2:])
+    )
+    return torch.where((j > 0)[:, None, None], picked[:, 0], nav_path), j
+
+
 def perturb_nav_path(nav_path: Tensor, meta: Tensor, p: NavPerturbation) -> Tensor:
-    """The perturbed navigation path (B, m + 1, 2) (m, ego frame) of ``nav_path`` (B, m + 1, 2);
-    ``meta`` (B, 2) int64 (scenario index, key-frame step) keys the per-sample draws. A zero
-    perturbation returns ``nav_path`` itself (bit-identical)."""
+    """The navigation path (B, m + 1, 2) (m, ego frame) of ``nav_path`` (B, m + 1, 2) perturbed
+    by steps 1-4 of ``p`` (step 0 needs the batch: :func:`perturb_batch`); ``meta`` (B, 2) int64
+    (scenario index, key-frame step) keys the per-sample draws. Without a step 1-4 error it
+    returns ``nav_path`` itself (bit-identical)."""
     check_polylines(nav_path)
     if meta.shape != (nav_path.shape[0], 2) or meta.dtype != torch.int64:
         raise ValueError(
@@ -107,7 +161,7 @@ def perturb_nav_path(nav_path: Tensor, meta: Tensor, p: NavPerturbation) -> Tens
             f"drop_points={p.drop_points} but a path of {nav_path.shape[1]} points has "
             f"{nav_path.shape[1] - 2} interior points"
         )
-    if p.is_identity:
+    if not p.moves_path:
         return nav_path
     keys = meta.cpu().numpy().astype(np.uint64)
     path = nav_path

@@ -1,7 +1,8 @@
 """The navigation-robustness sweep: test-time navigation-path errors vs planning quality.
 
 The grid (:func:`perturbation_grid`) varies one error at a time — lateral bias, longitudinal
-shift, dropped points, a wrong turn — around the clean path (every family starts at 0). Each
+shift, dropped points, a wrong turn, the exit swap of the decision samples (the path through
+another exit of the junction ahead) — around the clean path (every family starts at 0). Each
 planner is evaluated on the same test samples for every perturbation
 (:func:`ntt.evaluation.runner.evaluate`); :func:`plot_robustness` draws each metric against the
 error size, one line per planner (mean over seeds, error bars = sample std). Heading error is
@@ -23,11 +24,14 @@ FAMILIES = {  # family -> (NavPerturbation field, x-axis label)
     "longitudinal": ("longitudinal_m", "longitudinal shift (m)"),
     "dropped": ("drop_points", "dropped points"),
     "wrong_turn": ("wrong_turn", "wrong turn (0 no, 1 yes)"),
+    "exit_swap": ("exit_swap", "exit swap (0 no, 1 yes)"),
 }
 METRICS = {  # metric key (subset all) -> y-axis label
     "all/l2_stp3_avg": "L2 avg (m, stp3)",
     "all/col_box_avg": "collision avg (%, box)",
     "all/heading_err_deg": "heading error vs clean path (deg)",
+    "all/exit_match": "route's exit taken (%, decision samples)",
+    "all/exit_swap_follow": "swapped-in exit taken (%, decision samples)",
 }
 
 
@@ -36,6 +40,7 @@ def perturbation_grid(
     longitudinal: Sequence[float] = (-10.0, -5.0, 5.0, 10.0),
     dropped: Sequence[int] = (2, 4, 6),
     wrong_turn: bool = True,
+    exit_swap: bool = True,
     seed: int = 0,
 ) -> list[NavPerturbation]:
     """The clean path first, then one perturbation per listed value of each family."""
@@ -45,6 +50,7 @@ def perturbation_grid(
     grid += [replace(clean, longitudinal_m=float(v)) for v in longitudinal if v]
     grid += [replace(clean, drop_points=int(v)) for v in dropped if v]
     grid += [replace(clean, wrong_turn=True)] if wrong_turn else []
+    grid += [replace(clean, exit_swap=True)] if exit_swap else []
     return grid
 
 

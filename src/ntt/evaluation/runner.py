@@ -23,7 +23,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from torch import Tensor, nn
 
 from ntt.data.dataset import raster_to_float
-from ntt.evaluation.nav_perturb import NavPerturbation, perturb_nav_path
+from ntt.evaluation.nav_perturb import NavPerturbation, perturb_batch
 from ntt.metrics.suite import EvalSuite
 from ntt.model.ntt_model import NTTModel
 from ntt.planning import CONST_VEL, REFERENCE_PLANS
@@ -49,9 +49,7 @@ def _to(batch: dict[str, Tensor], device: torch.device) -> dict[str, Tensor]:
 
 
 def _perturbed(batch: dict[str, Tensor], p: NavPerturbation | None) -> dict[str, Tensor]:
-    if p is None or p.is_identity:
-        return batch
-    return {**batch, "nav_path": perturb_nav_path(batch["nav_path"], batch["meta"], p)}
+    return batch if p is None else perturb_batch(batch, p)
 
 
 def _outputs(module: nn.Module, batches: list[dict[str, Tensor]]) -> list[dict[str, Tensor]]:

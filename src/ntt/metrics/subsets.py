@@ -2,6 +2,8 @@
 
 **LEAK: ``turning`` and ``command`` are derived from the ground-truth future** (see
 :mod:`ntt.sample.labels`); here they only SELECT samples for evaluation, never feed a model.
+``decision`` is not: it reads the route, the lane graph and the ego's past (see
+:mod:`ntt.sample.decision`).
 
 :class:`SubsetMetric` is the base of the metrics that match once per batch and keep their states
 per subset (MapAP, DetectionAP, MotionMetrics), so :class:`~ntt.metrics.suite.EvalSuite` holds
@@ -18,7 +20,7 @@ from torchmetrics import Metric
 
 from ntt.vocabulary import LEFT, RIGHT, STRAIGHT
 
-SUBSETS = ("all", "turning", "straight", "cmd_right", "cmd_left", "cmd_straight")
+SUBSETS = ("all", "turning", "decision", "straight", "cmd_right", "cmd_left", "cmd_straight")
 
 
 def check_subsets(names: Iterable[str]) -> tuple[str, ...]:
@@ -33,19 +35,19 @@ def check_subsets(names: Iterable[str]) -> tuple[str, ...]:
 def subset_masks(batch: Mapping[str, Tensor], names: Iterable[str] = SUBSETS) -> dict[str, Tensor]:
     """(B,) bool mask per subset name: ``all``; ``turning`` / ``straight`` (= not turning) from
     ``batch['turning']``; ``cmd_right`` / ``cmd_left`` / ``cmd_straight`` from ``batch['command']``
-    (LEAK, selection only)."""
+    (LEAK, selection only); ``decision`` from ``batch['decision']``. Only the keys the named
+    subsets need are read."""
     names = check_subsets(names)
-    turning = batch["turning"].bool()  # LEAK (from GT future): selects the subset only
-    command = batch["command"]  # LEAK (from GT future): selects the subset only
     masks = {
-        "all": torch.ones_like(turning),
-        "turning": turning,
-        "straight": ~turning,
-        "cmd_right": command == RIGHT,
-        "cmd_left": command == LEFT,
-        "cmd_straight": command == STRAIGHT,
+        "all": lambda: torch.ones_like(batch["ego_future_mask"][:, 0], dtype=torch.bool),
+        "turning": lambda: batch["turning"].bool(),  # LEAK (from GT future): selects the subset only
+        "straight": lambda: ~batch["turning"].bool(),  # LEAK (from GT future)
+        "decision": lambda: batch["decision"].bool(),  # route + lane graph + ego past (no GT future)
+        "cmd_right": lambda: batch["command"] == RIGHT,  # LEAK (from GT future)
+        "cmd_left": lambda: batch["command"] == LEFT,  # LEAK (from GT future)
+        "cmd_straight": lambda: batch["command"] == STRAIGHT,  # LEAK (from GT future)
     }
-    return {name: masks[name] for name in names}
+    return {name: masks[name]() for name in names}
 
 
 class SubsetMetric(Metric):

@@ -16,6 +16,8 @@ same values as one instance per subset fed ``where``). ``compute()`` gives pytho
   against ``reference_nav``: the CLEAN navigation path);
 * ``target_err`` / ``target_miss`` (:class:`~ntt.metrics.target.TargetError`) when the outputs
   have ``target_point``;
+* ``exit_match`` / ``exit_none`` / ``exit_swap_follow`` (:class:`~ntt.metrics.exits.ExitMatch`,
+  over the subset's decision samples) when the batch has the exit keys (``exit_lanes``);
 * with ``perception=True``: the already-named keys of MapAP, DetectionAP and MotionMetrics;
 * ``n``: the subset's samples counted by the planning metrics (those with a full 3 s future).
 
@@ -31,6 +33,7 @@ from torch import Tensor, nn
 
 from ntt.metrics.collision_grid import VADGrid
 from ntt.metrics.detection_ap import DetectionAP
+from ntt.metrics.exits import ExitMatch
 from ntt.metrics.heading import HeadingError
 from ntt.metrics.map_ap import MapAP
 from ntt.metrics.motion import MotionMetrics
@@ -71,6 +74,8 @@ class EvalSuite(nn.Module):
         subsets: names from :data:`ntt.metrics.subsets.SUBSETS`.
         target: score ``target_point`` when the outputs have one.
         target_miss_m: miss threshold (m) of ``target_miss``.
+        exit_radius_m, exit_separation_m: a plan ending farther than this from every exit lane,
+            or less than this nearer one exit than another, ends in no exit (m; ExitMatch).
         vad_grid: geometry of the ``vad`` collision grid (default :class:`VADGrid`).
         min_step: move (m) below which a waypoint keeps the previous heading (``box`` collision
             and heading error; default :data:`~ntt.metrics.planning.HEADING_MIN_STEP`).
@@ -88,6 +93,8 @@ class EvalSuite(nn.Module):
         subsets: Iterable[str] = SUBSETS,
         target: bool = True,
         target_miss_m: float = 2.0,
+        exit_radius_m: float = 2.5,
+        exit_separation_m: float = 1.0,
         vad_grid: VADGrid | None = None,
         min_step: float = HEADING_MIN_STEP,
         map_thresholds: tuple[float, ...] = (0.5, 1.0, 1.5),
@@ -114,6 +121,7 @@ class EvalSuite(nn.Module):
             g["offroad"], g["heading"] = OffRoad(), HeadingError(min_step)
             if target:
                 g["target"] = TargetError(target_miss_m)
+            g["exit"] = ExitMatch(exit_radius_m, exit_separation_m)
             return nn.ModuleDict(g)
 
         self.groups = nn.ModuleDict({name: group() for name in self.subsets})
@@ -143,7 +151,9 @@ class EvalSuite(nn.Module):
     ) -> None:
         """One batch: ``outputs`` of the model (at least ``plan`` (B, 6, 2)), the collated
         ``batch``, ``reference_nav`` (B, P, 2) the path the heading error is judged against
-        (default ``batch['nav_path']``; pass the CLEAN path when the model saw a perturbed one)."""
+        (default ``batch['nav_path']``; pass the CLEAN path when the model saw a perturbed one).
+        ``batch['nav_exit']`` (B,) int64, where present, is the exit whose path the model saw
+        (0: the route's; :func:`ntt.evaluation.nav_perturb.swap_exit`)."""
         if self.perception:
             missing = [k for k in PERCEPTION_OUTPUTS if k not in outputs]
             if missing:
@@ -155,6 +165,9 @@ class EvalSuite(nn.Module):
         agents = (batch["agent_box"], batch["agent_future"], batch["agent_future_mask"], batch["agent_mask"])
         road = (batch["raster"][:, 0], batch["map_points"], batch["map_class"], batch["map_mask"])
         masks = subset_masks(batch, self.subsets)
+        exits = None
+        if "exit_lanes" in batch:
+            exits = (batch["decision"], batch["exit_lanes"], batch["exit_lane_exit"], batch["exit_lane_mask"])
         for name, where in masks.items():
             g = self.groups[name]
             g["l2"].update(plan, gt, gt_mask, where)
@@ -164,6 +177,8 @@ class EvalSuite(nn.Module):
             g["heading"].update(plan, gt, gt_mask, reference_nav, where)
             if self.target and "target_point" in outputs:
                 g["target"].update(outputs["target_point"], gt, gt_mask, where)
+            if exits is not None:
+                g["exit"].update(plan, gt_mask, *exits, batch.get("nav_exit"), where)
         if self.perception:
             self._update_perception(outputs, batch, torch.stack(list(masks.values()), dim=1))
 
@@ -215,6 +230,8 @@ class EvalSuite(nn.Module):
             values.update(g["heading"].compute())
             if "target" in g and g["target"].update_count > 0:
                 values.update(g["target"].compute())
+            if g["exit"].update_count > 0:
+                values.update(g["exit"].compute())
             values.update({k.split("/", 1)[1]: v for k, v in perception.items() if k.startswith(f"{name}/")})
             values["n"] = l2["samples"]  # from compute(): summed over processes
             out.update({f"{name}/{k}": float(v) for k, v in values.items()})

@@ -23,6 +23,7 @@ import numpy as np
 
 from ntt.frames import FUTURE_FRAMES, HISTORY_FRAMES, KEYFRAME_DT, wrap_angle
 from ntt.sample.config import SampleConfig
+from ntt.sample.decision import DecisionContext, route_positions
 from ntt.sample.labels import command_from_future, turning_from_future
 from ntt.sample.map_elements import Box, MapIndex, build_map_index, inside_box, map_elements_frames
 from ntt.sample.navigation import NavigationRoute, build_navigation_route, nav_path
@@ -58,7 +59,7 @@ class ScenarioContext:
     real (A, T) bool: agent valid at the step and not the ego itself (farther than
     ``ego_duplicate_radius`` from the ego centre); reach (A,): an agent farther than this from
     the ego centre cannot touch the BEV range (half its diagonal plus the agent's bounding
-    radius, plus 1 m of slack)."""
+    radius, plus 1 m of slack); decision: the route's junctions and their exits."""
 
     stride: int
     box: Box
@@ -68,6 +69,7 @@ class ScenarioContext:
     grid: RasterGrid
     real: np.ndarray
     reach: np.ndarray
+    decision: DecisionContext
 
     @classmethod
     def build(cls, scn: Scenario, cfg: SampleConfig, scenario_index: int, seed: int) -> ScenarioContext:
@@ -95,6 +97,9 @@ class ScenarioContext:
             grid=RasterGrid(box, cfg.raster.res),
             real=real,
             reach=half_diagonal + np.hypot(tr.length, tr.width) / 2 + 1.0,
+            decision=DecisionContext.build(
+                scn, nav, cfg.nav, cfg.decision, lambda: _rng(seed, scenario_index, _NAV)
+            ),
         )
 
     def key_steps(self, num_steps: int) -> range:
@@ -188,12 +193,18 @@ def _samples(
 
     samples, nav_at = [], None
     window = int(np.ceil(cfg.nav.search_ahead / ctx.nav.spacing))
+    dec = ctx.decision
+    route_s = route_positions(dec.poly, origins, ego_yaw) if dec.junctions else np.zeros(S)
     for n, s in enumerate(steps.tolist()):
         origin, a, b = origins[n], split[n], split[n + 1]
         path, nav_at = nav_path(
             ctx.nav, origin, yaws[n], cfg.nav.num_points, nav_at or 0, None if nav_at is None else window
         )
         ego_future = poses[n, H:]
+        status = ego_status(scn.ego, s, scn.dt)  # EGO STATUS: leaks the answer (open loop)
+        junction = (
+            dec.next_junction(float(route_s[n]), float(status[0]), poses[n, :H, 2]) if dec.junctions else None
+        )
         samples.append(
             {
                 "map_points": maps[n][0],
@@ -206,7 +217,7 @@ def _samples(
                 "ego_history": poses[n, :H],
                 "ego_future": ego_future,
                 "ego_future_mask": fut[n] < scn.num_steps,
-                "ego_status": ego_status(scn.ego, s, scn.dt),  # EGO STATUS: leaks the answer (open loop)
+                "ego_status": status,
                 "command": np.array(command_from_future(ego_future), dtype=np.int64),  # LEAK: GT future
                 "turning": np.array(turning_from_future(ego_future), dtype=bool),  # LEAK: GT future
                 "nav_path": path,
@@ -214,6 +225,8 @@ def _samples(
                 "raster": np.concatenate([static[n], agents[n]]),
                 "ego_size": np.array([scn.ego.length, scn.ego.width], dtype=np.float32),
                 "meta": np.array([scenario_index, s], dtype=np.int64),
+                # decision keys: route, lane graph and ego past only (ScenarioNet: route = logged drive)
+                **dec.sample_keys(junction, origin, yaws[n], path, nav_at),
             }
         )
     return samples

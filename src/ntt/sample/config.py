@@ -62,6 +62,25 @@ class RasterConfig:
 
 
 @dataclass
+class DecisionConfig:
+    """Decision samples (:mod:`ntt.sample.decision`): which key frames are one, and the exits
+    stored with them. The horizon is the sample's future, 3 s (``ntt.frames``)."""
+
+    # reach: at max(ego speed at t0, speed_floor) for 3 s the ego would be at least entry_depth past
+    # the junction entry (where the exits' lanes have begun to part); the floor lets a creeping ego
+    # reach a junction right ahead
+    speed_floor: float = 2.0  # m/s
+    entry_depth: float = 5.0  # m
+    # begun to turn: max |yaw(t) - yaw(t0)| over the history >= this (deg); road bends (radius >= 28 m
+    # in the procedural styles) turn the ego by about 20 deg in 1.5 s
+    max_history_turn_deg: float = 30.0
+    route_offset_m: float = 5.0  # a junction whose entry is this far from the route polyline is not on it (m)
+    approach_m: float = 20.0  # the road-level path through another exit starts this far before the junction
+    exit_lane_m: float = 30.0  # an exit lane polyline: its connectors, then this far along the exit road (m)
+    exit_lane_points: int = 20  # ... resampled to this many points, evenly along the arc
+
+
+@dataclass
 class SampleConfig:
     """Everything :func:`ntt.sample.builder.build_samples` needs."""
 
@@ -71,6 +90,7 @@ class SampleConfig:
     map: MapElementConfig = field(default_factory=MapElementConfig)
     nav: NavConfig = field(default_factory=NavConfig)
     raster: RasterConfig = field(default_factory=RasterConfig)
+    decision: DecisionConfig = field(default_factory=DecisionConfig)
 
     def __post_init__(self) -> None:
         for name in ("x_range", "y_range"):

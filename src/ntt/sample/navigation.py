@@ -23,6 +23,10 @@ Per frame, :func:`nav_path` takes the route point nearest the ego centre (search
 route on the first frame, then from the last match up to ``search_ahead`` m further) and the
 next m points, in the ego frame; past the route end it continues linearly along the last
 segment at the same spacing.
+
+:func:`reroute` makes the navigation route of another path that shares the road-level path of
+step 1 up to a point (e.g. through another exit of a junction): the same noise draw, so that
+its points before that point equal the original's.
 """
 
 from __future__ import annotations
@@ -45,11 +49,15 @@ _HEADING_RUN = 20.0  # the drive's initial direction is taken over its first thi
 @dataclass
 class NavigationRoute:
     """points (P, 2): the noisy road-level route at ``spacing`` (global frame); error (3,):
-    lateral bias (m), longitudinal shift (m), RMS of the jitter (m)."""
+    lateral bias (m), longitudinal shift (m), RMS of the jitter (m); road (N, 2): the road-level
+    path of step 1, before the noise (at most ``_DENSE`` m spacing); start_dir (2,): the drive's
+    initial direction (not normalised), along which the longitudinal shift moves the path."""
 
     points: np.ndarray
     error: np.ndarray
     spacing: float
+    road: np.ndarray
+    start_dir: np.ndarray
 
 
 def left_normals(poly: np.ndarray) -> np.ndarray:
@@ -115,6 +123,32 @@ def smooth_noise(n: int, step: float, std: float, corr_length: float, rng: np.ra
     return std * np.convolve(rng.standard_normal(n + 2 * half), kernel, mode="valid")
 
 
+def road_level_path(route: Route, m: MapData, cfg: NavConfig) -> np.ndarray:
+    """Step 1 of the module docstring: the road-level path (N, 2) of ``route`` at most
+    ``_DENSE`` m apart, before any noise."""
+    dense = resample_max_spacing(np.asarray(route.polyline, dtype=np.float64), _DENSE)
+    if cfg.road_centre:
+        offset = road_centre_offset(dense, route, m, cfg.road_half_width)
+        dense = dense + offset[:, None] * left_normals(dense)
+    return resample_max_spacing(simplify(dense, cfg.simplify_tolerance), _DENSE)
+
+
+def _noisy_route(
+    road: np.ndarray, start_dir: np.ndarray, cfg: NavConfig, rng: np.random.Generator
+) -> NavigationRoute:
+    """Steps 2 and 3 on the road-level path ``road`` (N, 2); the shift moves it along ``start_dir``."""
+    path, error = road, np.zeros(3)
+    if cfg.noise:
+        bias, shift = rng.normal(0.0, cfg.lateral_std), rng.normal(0.0, cfg.longitudinal_std)
+        jitter = smooth_noise(len(path), _DENSE, cfg.jitter_std, cfg.jitter_corr_length, rng)
+        path = path + (bias + jitter)[:, None] * left_normals(path) + shift * start_dir / np.hypot(*start_dir)
+        error = np.array([bias, shift, np.sqrt(np.mean(jitter**2))])
+    points = resample_spacing(path, cfg.spacing)
+    if len(points) < 2:
+        raise ValueError(f"the navigation route is shorter than its spacing {cfg.spacing} m")
+    return NavigationRoute(points=points, error=error, spacing=cfg.spacing, road=road, start_dir=start_dir)
+
+
 def build_navigation_route(
     route: Route, m: MapData, cfg: NavConfig, rng: np.random.Generator
 ) -> NavigationRoute:
@@ -122,22 +156,24 @@ def build_navigation_route(
     poly = np.asarray(route.polyline, dtype=np.float64)
     if len(poly) < 2 or arc_length(poly)[-1] < cfg.spacing:
         raise ValueError(f"the route must be at least {cfg.spacing} m long with >= 2 points")
-    dense = resample_max_spacing(poly, _DENSE)
-    if cfg.road_centre:
-        offset = road_centre_offset(dense, route, m, cfg.road_half_width)
-        dense = dense + offset[:, None] * left_normals(dense)
-    path = resample_max_spacing(simplify(dense, cfg.simplify_tolerance), _DENSE)
-    error = np.zeros(3)
-    if cfg.noise:
-        bias, shift = rng.normal(0.0, cfg.lateral_std), rng.normal(0.0, cfg.longitudinal_std)
-        jitter = smooth_noise(len(path), _DENSE, cfg.jitter_std, cfg.jitter_corr_length, rng)
-        start_dir = interpolate_at(path, [_HEADING_RUN])[0] - path[0]
-        path = path + (bias + jitter)[:, None] * left_normals(path) + shift * start_dir / np.hypot(*start_dir)
-        error = np.array([bias, shift, np.sqrt(np.mean(jitter**2))])
-    points = resample_spacing(path, cfg.spacing)
-    if len(points) < 2:
-        raise ValueError(f"the navigation route is shorter than its spacing {cfg.spacing} m")
-    return NavigationRoute(points=points, error=error, spacing=cfg.spacing)
+    road = road_level_path(route, m, cfg)
+    return _noisy_route(road, interpolate_at(road, [_HEADING_RUN])[0] - road[0], cfg, rng)
+
+
+def reroute(
+    nav: NavigationRoute, splice: int, suffix: np.ndarray, cfg: NavConfig, rng: np.random.Generator
+) -> NavigationRoute:
+    """The navigation route of the road-level path ``nav.road[: splice + 1]`` continued by
+    ``suffix`` (K, 2) (a road-level path, :func:`road_level_path`, from just past the splice
+    point), noised as ``nav``: ``rng`` must be in the state of the generator that drew
+    ``nav``'s noise (made from the same seed), so the bias, the shift (along ``nav.start_dir``)
+    and the jitter of the shared points are the same. Its points at arc lengths up to that of
+    ``nav.road[splice - 1]`` are then those of ``nav`` (the normal at the splice point itself
+    depends on the next point)."""
+    if not 0 < splice < len(nav.road):
+        raise ValueError(f"splice must index an interior road point of 1..{len(nav.road) - 1}, got {splice}")
+    road = np.concatenate([nav.road[: splice + 1], np.asarray(suffix, dtype=np.float64).reshape(-1, 2)])
+    return _noisy_route(road, nav.start_dir, cfg, rng)
 
 
 def nav_path(
@@ -154,8 +190,17 @@ def nav_path(
     pts = nav.points
     stop = len(pts) if window is None else min(len(pts), start + window + 1)
     k = start + int(np.argmin(np.linalg.norm(pts[start:stop] - origin, axis=1)))
+    return nav_path_from(nav, k, origin, yaw, num_points), k
+
+
+def nav_path_from(
+    nav: NavigationRoute, k: int, origin: np.ndarray, yaw: float, num_points: int
+) -> np.ndarray:
+    """P_navi (num_points + 1, 2) float32 in the ego frame of pose (origin, yaw) starting at the
+    route point ``k``; past the route end it continues along the last segment."""
+    pts = nav.points
     idx = k + np.arange(num_points + 1)
     d = pts[-1] - pts[-2]
     beyond = np.maximum(idx - (len(pts) - 1), 0)[:, None]
     xy = pts[np.minimum(idx, len(pts) - 1)] + beyond * nav.spacing * d / np.linalg.norm(d)
-    return to_ego(xy, origin, yaw).astype(np.float32), k
+    return to_ego(xy, origin, yaw).astype(np.float32)
