@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-from fake_storage import fake_plan, fake_sample
+from fake_storage import fake_exits, fake_plan, fake_sample
 
 from ntt.data.datamodule import NTTDataModule
 from ntt.data.dataset import ShardDataset, collate_samples, raster_to_float
@@ -37,6 +37,22 @@ def test_collate_pads_ragged_keys_and_masks_the_padding():
         np.testing.assert_array_equal(batch["ego_future"][i].numpy(), s["ego_future"])
     assert batch["command"].shape == (3,) and batch["command"].dtype == torch.int64
     assert batch["turning"].dtype == torch.bool and batch["meta"].tolist() == [[0, 7], [1, 7], [2, 7]]
+
+
+def test_collate_pads_the_exits_of_decision_samples():
+    rng = np.random.default_rng(2)
+    samples = [fake_sample(rng, 1, 1) for _ in range(3)]
+    for s, x in zip(samples, (0, 3, 2), strict=True):
+        s.update(fake_exits(rng, x))
+    batch = collate_samples(samples)
+    assert batch["exit_nav"].shape == (3, 3, 11, 2) and batch["exit_lanes"].shape == (3, 3, 20, 2)
+    assert batch["exit_mask"].tolist() == [[False] * 3, [True] * 3, [True, True, False]]
+    assert torch.equal(batch["exit_lane_mask"], batch["exit_mask"])
+    assert batch["decision"].tolist() == [False, True, True]
+    assert batch["exit_lane_exit"].tolist() == [[0, 0, 0], [0, 1, 2], [0, 1, 0]]
+    np.testing.assert_array_equal(batch["exit_nav"][2, :2].numpy(), samples[2]["exit_nav"])
+    none = collate_samples([fake_sample(rng, 1, 1) | fake_exits(rng, 0)])
+    assert none["exit_nav"].shape == (1, 1, 11, 2) and not none["exit_mask"].any()
 
 
 def test_collate_raster_float_in_unit_range_or_uint8():

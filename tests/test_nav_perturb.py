@@ -13,6 +13,7 @@ from ntt.evaluation.nav_perturb import (
     NavPerturbation,
     drop_points,
     dropped_mask,
+    perturb_batch,
     perturb_nav_path,
     random_side,
 )
@@ -198,6 +199,7 @@ def test_names():
     assert NavPerturbation(longitudinal_m=-5.0).name == "longitudinal_-5m"
     assert NavPerturbation(drop_points=3, wrong_turn=True).name == "drop_3+wrong_turn"
     assert NavPerturbation(lateral_m=1.5, seed=1).name == "lateral_1.5m_seed1"
+    assert NavPerturbation(exit_swap=True, lateral_m=1.0).name == "exit_swap+lateral_1m"
 
 
 def test_bad_arguments():
@@ -211,3 +213,41 @@ def test_bad_arguments():
         perturb_nav_path(STRAIGHT[None], meta(2), NavPerturbation(lateral_m=1.0))
     with pytest.raises(ValueError, match="nav_path must be"):
         perturb_nav_path(STRAIGHT, meta(1), NavPerturbation(lateral_m=1.0))
+
+
+def exit_batch(exits: list[int]) -> dict[str, torch.Tensor]:
+    """Samples with the given exit counts (0: not a decision sample); exit j's path is STRAIGHT
+    moved j * 10 m to the left, so a path tells its exit."""
+    n, x = len(exits), max(max(exits), 1)
+    exit_nav = STRAIGHT + torch.stack([torch.zeros(x), torch.arange(x) * 10.0], -1)[:, None]
+    return {
+        "nav_path": batch_of(STRAIGHT, n),
+        "meta": meta(n),
+        "decision": torch.tensor(exits) > 0,
+        "exit_nav": exit_nav.expand(n, -1, -1, -1).clone(),
+        "exit_mask": torch.arange(x)[None] < torch.tensor(exits)[:, None],
+    }
+
+
+def test_exit_swap_gives_decision_samples_another_exits_path():
+    exits = [2, 0, 3, 3, 3, 3, 3, 3, 3, 3]
+    batch = exit_batch(exits)
+    out = perturb_batch(batch, NavPerturbation(exit_swap=True))
+    j = out["nav_exit"]
+    assert j.dtype == torch.int64 and j[0] == 1 and j[1] == 0  # 2 exits: the other one; none: kept
+    assert set(j[2:].tolist()) == {1, 2}  # 3 exits: one of the two others, drawn per sample
+    torch.testing.assert_close(out["nav_path"][:, :, 1], (10.0 * j)[:, None].float().expand(-1, 11))
+    assert batch["nav_path"][:, :, 1].abs().max() == 0  # the input batch is not changed
+    # per-sample draws: the same exit in another batch order; another seed draws others
+    perm = torch.arange(len(exits) - 1, -1, -1)
+    again = perturb_batch({k: v[perm] for k, v in batch.items()}, NavPerturbation(exit_swap=True))
+    assert torch.equal(again["nav_exit"], j[perm])
+    draws = [perturb_batch(batch, NavPerturbation(exit_swap=True, seed=s))["nav_exit"] for s in range(1, 6)]
+    assert any(not torch.equal(d, j) for d in draws)
+    # a path error on top moves the swapped path; the clean batch needs no exit keys
+    shifted = perturb_batch(batch, NavPerturbation(exit_swap=True, lateral_m=1.0))
+    assert torch.equal(shifted["nav_exit"], j) and (shifted["nav_path"] - out["nav_path"]).abs().max() == 1.0
+    plain = {"nav_path": batch["nav_path"], "meta": batch["meta"]}
+    assert perturb_batch(plain, NavPerturbation()) is plain
+    with pytest.raises(ValueError, match="exit_swap needs"):
+        perturb_batch(plain, NavPerturbation(exit_swap=True))

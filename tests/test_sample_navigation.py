@@ -9,7 +9,7 @@ from synthetic import straight_road_scenario, turn_scenario
 from ntt.frames import from_ego
 from ntt.sample.builder import ScenarioContext, build_samples
 from ntt.sample.config import NavConfig, SampleConfig
-from ntt.sample.navigation import build_navigation_route, nav_path, smooth_noise
+from ntt.sample.navigation import build_navigation_route, nav_path, reroute, smooth_noise
 from ntt.scenario.errors import DataError
 from ntt.scenario.schema import Route
 
@@ -164,3 +164,22 @@ def test_too_short_route_is_a_data_error():
     scn.route = dataclasses.replace(scn.route, lanes=[], polyline=np.array([[0.0, 0.0], [3.0, 0.0]]))
     with pytest.raises(DataError, match=r"synthetic/straight \[scene straight\]: route"):
         build_samples(scn, SampleConfig())
+
+
+def test_reroute_keeps_the_noise_and_the_points_before_the_splice():
+    # a route east along y = 0 for 200 m; rerouted at x = 100 to run north from there
+    straight = Route(lanes=[], polyline=np.array([[0.0, 0.0], [200.0, 0.0]]))
+    nav = build_navigation_route(straight, None, NavConfig(), np.random.default_rng(5))
+    splice = int(np.argmin(np.abs(nav.road[:, 0] - 100.0)))
+    np.testing.assert_allclose(nav.road[splice], [100.0, 0.0], atol=0.6)
+    north = np.stack([np.full(80, nav.road[splice, 0]), np.arange(1.0, 81.0)], 1)
+    other = reroute(nav, splice, north, NavConfig(), np.random.default_rng(5))
+    np.testing.assert_array_equal(other.error[:2], nav.error[:2])  # the same bias and shift
+    # the noisy path's arc to the point before the splice is >= 99 m: points 0 .. 19 (0 .. 95 m) shared
+    np.testing.assert_array_equal(other.points[:20], nav.points[:20])
+    assert other.points[-1, 1] > 60.0 and abs(other.points[-1, 0] - 100.0 - nav.error[1]) < 3.0
+    # with another noise draw the shared part differs: the generator's state is part of the contract
+    third = reroute(nav, splice, north, NavConfig(), np.random.default_rng(6))
+    assert not np.array_equal(third.points[:20], nav.points[:20])
+    with pytest.raises(ValueError, match="splice"):
+        reroute(nav, 0, north, NavConfig(), np.random.default_rng(5))

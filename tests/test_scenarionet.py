@@ -358,6 +358,21 @@ def test_real_route_is_the_whole_ego_drive(real):
         assert min(point_to_polyline(p, m.lanes[lane])[0] for p in ego.xy) < 2.0
 
 
+def test_real_scene_labels_decision_samples_with_their_exits(real):
+    # the lane graph is inferred here; each scene approaches a junction with two exits early on
+    _, scn = real
+    samples = build_samples(scn, SampleConfig())
+    decision = [s for s in samples if s["decision"]]
+    assert 1 <= len(decision) < len(samples)
+    for s in samples:
+        x, k = len(s["exit_nav"]), len(s["exit_lane_exit"])
+        assert (x >= 2 and k >= x) if s["decision"] else x == k == 0
+        assert s["exit_lanes"].shape == (k, 20, 2) and np.isfinite(s["exit_lanes"]).all()
+        if s["decision"]:
+            np.testing.assert_array_equal(s["exit_nav"][0], s["nav_path"])
+            assert set(s["exit_lane_exit"].tolist()) == set(range(x))
+
+
 def test_real_scene_validates_again_unchanged(real):
     _, scn = real
     again = validate_scenario(copy.deepcopy(scn))
