@@ -81,7 +81,7 @@ TABLE1C = [
     Column("motion_minfde", "minFDE (m)"),
     Column("motion_mr", "MR (%)"),
 ]
-SUBSETS = ("all", "turning", "straight", "cmd_left", "cmd_right", "cmd_straight")
+SUBSETS = ("all", "turning", "decision", "straight", "cmd_left", "cmd_right", "cmd_straight")
 
 
 class Clock:
