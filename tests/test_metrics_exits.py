@@ -64,7 +64,7 @@ def test_exit_match_is_100_on_the_routes_exit_and_0_on_another():
     metric = ExitMatch()
     metric.update(plans((40.0, 0.0), (55.0, 1.0)), *batch(2))
     out = metric.compute()
-    assert out["exit_match"] == 100.0 and out["exit_none"] == 0.0 and math.isnan(out["exit_swap_follow"])
+    assert out == {"exit_match": 100.0, "exit_none": 0.0}  # no swap: no exit_swap_follow
     metric.reset()
     metric.update(plans((20.0, 25.0), (20.0, -35.0)), *batch(2))
     assert metric.compute()["exit_match"] == 0.0

@@ -45,13 +45,14 @@ def _last(run_dir: Path) -> dict:
 
 
 def _history(run_dir: Path) -> list[tuple]:
-    """metrics.csv as (epoch, step, logged keys, rounded values) per row, timing columns left out."""
+    """metrics.csv as (epoch, step, logged keys, values to 3 decimals) per row, timing columns
+    left out; a value as text, so that a NaN (nothing counted) equals a NaN."""
     rows = list(csv.DictReader((run_dir / "csv" / "metrics.csv").open()))
     return [
         (
             r["epoch"],
             r["step"],
-            tuple(sorted((k, round(float(v), 3)) for k, v in r.items() if v and k != TIMING)),
+            tuple(sorted((k, f"{float(v):.3f}") for k, v in r.items() if v and k != TIMING)),
         )
         for r in rows
     ]

@@ -3,8 +3,6 @@ counterfactual paths; and the route junctions of the lane graph."""
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 import torch
@@ -186,4 +184,4 @@ def test_exit_match_on_the_decision_samples_of_the_junction():
         suite.update({"plan": plan}, b)
         out = suite.compute()
         assert out["decision/exit_match"] == match and out["decision/exit_none"] == 0.0
-        assert out["decision/n"] == 5 and math.isnan(out["decision/exit_swap_follow"])
+        assert out["decision/n"] == 5 and "decision/exit_swap_follow" not in out

@@ -14,7 +14,9 @@ Keys (only samples with a full 3 s future count, as for the planning metrics):
 * ``exit_none`` (%): of the decision samples, those whose plan ends in no exit;
 * ``exit_swap_follow`` (%): of the decision samples whose navigation path was swapped for
   another exit's (``nav_exit`` (B,) int64 > 0, :func:`ntt.evaluation.nav_perturb.swap_exit`),
-  those whose plan exit is the swapped-in exit; NaN when no path was swapped.
+  those whose plan exit is the swapped-in exit; only where a path was swapped (the key is left
+  out otherwise, so that evaluations without the swap, training validation among them, do not
+  log a value that cannot exist).
 
 States are sums.
 """
@@ -91,9 +93,10 @@ class ExitMatch(Metric):
 
     def compute(self) -> dict[str, Tensor]:
         c = torch.where(self.count > 0, self.count, torch.nan)
-        swapped = torch.where(self.swapped > 0, self.swapped, torch.nan)
-        return {
+        out = {
             "exit_match": (100.0 * self.matches / c).float(),
             "exit_none": (100.0 * self.nones / c).float(),
-            "exit_swap_follow": (100.0 * self.follows / swapped).float(),
         }
+        if self.swapped > 0:
+            out["exit_swap_follow"] = (100.0 * self.follows / self.swapped).float()
+        return out

@@ -16,8 +16,9 @@ same values as one instance per subset fed ``where``). ``compute()`` gives pytho
   against ``reference_nav``: the CLEAN navigation path);
 * ``target_err`` / ``target_miss`` (:class:`~ntt.metrics.target.TargetError`) when the outputs
   have ``target_point``;
-* ``exit_match`` / ``exit_none`` / ``exit_swap_follow`` (:class:`~ntt.metrics.exits.ExitMatch`,
-  over the subset's decision samples) when the batch has the exit keys (``exit_lanes``);
+* ``exit_match`` / ``exit_none`` (:class:`~ntt.metrics.exits.ExitMatch`, over the subset's
+  decision samples) when the batch has the exit keys (``exit_lanes``), and ``exit_swap_follow``
+  where a navigation path was swapped for another exit's (``batch['nav_exit']``);
 * with ``perception=True``: the already-named keys of MapAP, DetectionAP and MotionMetrics;
 * ``n``: the subset's samples counted by the planning metrics (those with a full 3 s future).
 

@@ -8,7 +8,8 @@ Randomness is reproducible: the navigation noise and worn markings come from
 ``(seed, scenario_index)`` (once per drive), the per-frame sensor effects from
 ``(seed, scenario_index, t0 step)``.
 
-Speed: the per-scenario work (dense map, static raster, navigation route) is done once; the
+Speed: the per-scenario work (dense map, static raster, navigation route, the route's junctions
+and, once a key frame needs them, their exits: :mod:`ntt.sample.decision`) is done once; the
 key frames of a scenario are then computed together, each stage one numpy pass over all of
 them (map elements, raster layers, agents), with the same floating-point operations as frame
 by frame (``tests/test_sample_*.py`` check the batched stages against the one-frame ones).
@@ -194,7 +195,7 @@ def _samples(
     samples, nav_at = [], None
     window = int(np.ceil(cfg.nav.search_ahead / ctx.nav.spacing))
     dec = ctx.decision
-    route_s = route_positions(dec.poly, origins, ego_yaw) if dec.junctions else np.zeros(S)
+    route_s = route_positions(dec.poly, origins, ego_yaw) if dec.junctions else np.zeros(S)  # (S,) m
     for n, s in enumerate(steps.tolist()):
         origin, a, b = origins[n], split[n], split[n + 1]
         path, nav_at = nav_path(
@@ -202,9 +203,7 @@ def _samples(
         )
         ego_future = poses[n, H:]
         status = ego_status(scn.ego, s, scn.dt)  # EGO STATUS: leaks the answer (open loop)
-        junction = (
-            dec.next_junction(float(route_s[n]), float(status[0]), poses[n, :H, 2]) if dec.junctions else None
-        )
+        junction = dec.next_junction(float(route_s[n]), float(status[0]), poses[n, :H, 2])
         samples.append(
             {
                 "map_points": maps[n][0],
@@ -217,7 +216,7 @@ def _samples(
                 "ego_history": poses[n, :H],
                 "ego_future": ego_future,
                 "ego_future_mask": fut[n] < scn.num_steps,
-                "ego_status": status,
+                "ego_status": status,  # EGO STATUS: leaks the answer (open loop)
                 "command": np.array(command_from_future(ego_future), dtype=np.int64),  # LEAK: GT future
                 "turning": np.array(turning_from_future(ego_future), dtype=bool),  # LEAK: GT future
                 "nav_path": path,
