@@ -130,7 +130,7 @@ def test_target_loss_skips_samples_without_3s_future_and_weights():
     gt = torch.zeros(2, 6, 2)
     mask = torch.ones(2, 6, dtype=torch.bool)
     mask[1, -1] = False
-    loss = TargetLoss(weight=0.2)(outputs, _batch(2, gt, mask))["target"]
+    loss = TargetLoss(weight=0.2, mode="bce")(outputs, _batch(2, gt, mask))["target"]
     expected = _reference_target_loss(outputs, gt[:, -1].numpy(), [True, False], "bce")
     assert loss.item() == pytest.approx(0.2 * expected, rel=1e-5)
     mask[0, -1] = False

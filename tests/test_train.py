@@ -80,11 +80,11 @@ def test_init_from_loads_matching_weights_and_reports_keys(data_root, perception
     assert any(k.startswith("model.encoder.") for k in report.loaded)
     # the same planner with other candidate features: its target head's first layer starts fresh
     ntt_path = NTTLitModule.from_config(
-        compose_train(data_root, log_dir, "experiment=table1_ntt", "model.planner.path_features=true")
+        compose_train(data_root, log_dir, "experiment=table1_ntt", "model.planner.path_features=false")
     )
     report = init_from(ntt_path, ckpt)
     assert report.mismatched == [
-        "model.planner.target_head.g_1.0.weight: checkpoint [32, 2] vs model [32, 4]"
+        "model.planner.target_head.g_1.0.weight: checkpoint [32, 4] vs model [32, 2]"
     ]
 
 

@@ -1,11 +1,11 @@
 """L_target (NTT_METHOD.md section 4): the candidate nearest the ground-truth 3 s end point
 (``ego_future[:, -1, :2]``) is labelled 1, every other valid candidate 0.
 
-``mode="bce"`` (default, the paper): binary cross-entropy between the softmax probabilities p_j
+``mode="bce"`` (the paper): binary cross-entropy between the softmax probabilities p_j
 over the valid candidates and the one-hot label, summed over candidates:
     -log p_label - sum_{j != label} log(1 - p_j).
 ``mode="nll"`` (DenseTNT): -log p_label.
-``mode="soft"``: cross-entropy against a soft label around the end point,
+``mode="soft"`` (default): cross-entropy against a soft label around the end point,
     -sum_j q_j log p_j,   q_j = softmax_j(-d_j^2 / (2 sigma^2)) over the valid candidates,
 d_j the candidate's distance (m) to the GT end point: candidates within about sigma of it share
 the label (a miss is > 2 m), so a near-miss is not penalised like a far one and every step
@@ -28,7 +28,7 @@ TARGET_KEYS = ("target_candidates", "target_logits", "target_mask")
 
 
 class TargetLoss(LossTerm):
-    """Args: weight (default 1.0), mode ("bce" default | "nll" | "soft"), eps: probability clamp
+    """Args: weight (default 1.0), mode ("soft" default | "bce" the paper | "nll"), eps: probability clamp
     (1e-6), sigma: width (m) of the soft label (mode "soft", default 1.0)."""
 
     name = "target"
@@ -37,7 +37,7 @@ class TargetLoss(LossTerm):
     def __init__(
         self,
         weight: float = 1.0,
-        mode: Literal["bce", "nll", "soft"] = "bce",
+        mode: Literal["bce", "nll", "soft"] = "soft",
         eps: float = 1e-6,
         sigma: float = 1.0,
     ):

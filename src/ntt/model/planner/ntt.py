@@ -120,8 +120,8 @@ class NTTPlanner(TargetPlanner):
     """NTT: P = NavigationEncoder(batch['nav_path']) (the navigation path, section 3).
 
     Extra args: p_ego (``"path_start"`` default, or ``"origin"``), see
-    :func:`ntt.model.planner.navigation_encoder.ego_position`; path_features (default False, the
-    paper's F_t = positions only): also give the target head each candidate's place relative to
+    :func:`ntt.model.planner.navigation_encoder.ego_position`; path_features (default True; False
+    is the paper's F_t = positions only): also give the target head each candidate's place relative to
     the navigation path, its arc length along the path from the path's start and its distance
     from the path (both / ``position_scale``): a target "on the route, v * 3 s ahead" is then a
     simple function of the features instead of something g_1 .. g_3 must compute from two
@@ -129,7 +129,7 @@ class NTTPlanner(TargetPlanner):
     """
 
     def __init__(
-        self, dim: int = 64, *, p_ego: EgoPosition = "path_start", path_features: bool = False, **kwargs: Any
+        self, dim: int = 64, *, p_ego: EgoPosition = "path_start", path_features: bool = True, **kwargs: Any
     ):
         super().__init__(dim, candidate_features=2 if path_features else 0, **kwargs)
         self.path_features = path_features
