@@ -7,28 +7,35 @@ import pytest
 from fake_storage import fake_sample
 
 from ntt.data.splits import SplitPlan
-from ntt.data.stats import split_stats, stats_markdown, stats_rows
+from ntt.data.stats import lane_spacing, split_stats, stats_markdown, stats_rows
 from ntt.data.storage import build_split
 from ntt.scenario.sources import ScenarioJob
+from ntt.vocabulary import CENTERLINE, DIVIDER
 
-# four samples: (turning, command, agents A, map elements M, ego speed, nav_error)
+# four samples: (turning, command, agents A, map elements M, ego speed, yaw rate, speeds over the
+# last two half-seconds of history, nav_error)
 HAND = [
-    (True, 0, 0, 5, 1.0, (-1.0, 2.0, 0.5)),
-    (False, 1, 1, 5, 2.0, (1.0, -2.0, 0.5)),
-    (False, 2, 2, 5, 3.0, (-3.0, 0.0, 0.1)),
-    (True, 2, 3, 1, 4.0, (3.0, 4.0, 0.1)),
+    (True, 0, 0, 5, 0.2, 0.0, (0.5, 0.25), (-1.0, 2.0, 0.5)),
+    (False, 1, 1, 5, 2.0, 0.5, (2.0, 2.0), (1.0, -2.0, 0.5)),
+    (False, 2, 2, 5, 3.0, -0.1, (2.0, 3.0), (-3.0, 0.0, 0.1)),
+    (True, 2, 3, 1, 4.0, 0.0, (5.0, 4.0), (3.0, 4.0, 0.1)),
 ]
 
 
 def hand_runner(job: ScenarioJob, sample_cfg: object) -> list[dict]:
     rng = np.random.default_rng(job.index)
     out = []
-    for k, (turning, command, a, m, speed, nav_error) in enumerate(HAND[2 * job.index : 2 * job.index + 2]):
+    for k, (turning, command, a, m, speed, yaw_rate, (v1, v2), nav_error) in enumerate(
+        HAND[2 * job.index : 2 * job.index + 2]
+    ):
         s = fake_sample(rng, m, a, (job.index, k))
+        x = -0.5 * np.array([v1 + v2 + 1.0, v1 + v2, v2, 0.0])  # t0 - 1.5 s (any speed), -1 s, -0.5 s, t0
         s.update(
             turning=np.array(turning),
             command=np.array(command, dtype=np.int64),
-            ego_status=np.array([speed, 0.0, 0.0], dtype=np.float32),
+            ego_status=np.array([speed, 0.0, yaw_rate], dtype=np.float32),
+            ego_history=np.stack([x, np.zeros(4), np.zeros(4)], 1).astype(np.float32),
+            agent_class=np.arange(a, dtype=np.int64) % 2,  # vehicle, pedestrian, vehicle
             nav_error=np.array(nav_error, dtype=np.float32),
         )
         out.append(s)
@@ -52,7 +59,15 @@ def test_split_stats_by_hand(hand_split):
     assert st["agents_per_sample"] == pytest.approx({"mean": 1.5, "p50": 1.5, "p95": 2.85})
     # map elements 5, 5, 5, 1
     assert st["map_elements_per_sample"] == pytest.approx({"mean": 4.0, "p50": 5.0, "p95": 5.0})
-    assert st["ego_speed"] == pytest.approx({"mean": 2.5, "p95": 3.85})
+    # agents 0, 1 (vehicle), 2 (vehicle, pedestrian), 3 (vehicle, pedestrian, vehicle): 4 / 4, 2 / 4
+    assert st["agents_per_class"] == {"vehicle": 1.0, "pedestrian": 0.5, "cyclist": 0.0, "obstacle": 0.0}
+    # speeds 0.2, 2, 3, 4: p50 2.5, p90 3 + 0.7, p95 3 + 0.85; 0.2 < 0.5 is stopped
+    assert st["ego_speed"] == pytest.approx({"mean": 2.3, "p50": 2.5, "p90": 3.7, "p95": 3.85, "max": 4.0})
+    assert st["stopped_fraction"] == 0.25
+    # (v2 - v1) / 0.5 s: -0.5, 0, 2, -2; p5 = -2 + 0.15 * 1.5, p95 = 0 + 0.85 * 2
+    assert st["ego_accel"] == pytest.approx({"min": -2.0, "p5": -1.775, "p95": 1.7, "max": 2.0})
+    # |speed x yaw rate| 0, 1, 0.3, 0: p95 = 0.3 + 0.85 * 0.7
+    assert st["ego_lat_accel"] == pytest.approx({"p95": 0.895, "max": 1.0})
     assert st["nav_error_mean_abs"] == pytest.approx({"lateral_bias": 2.0, "shift": 2.0, "jitter": 0.3})
     assert st["skipped"] == 0
 
@@ -68,3 +83,34 @@ def test_stats_table_and_markdown(hand_split):
     md = stats_markdown([st])
     assert md.splitlines()[0] == "| statistic | val |"
     assert "| agents / sample p95 | 2.850 |" in md
+    assert "| ego speed p90 (m/s) | 3.700 |" in md and "| stopped fraction (speed < 0.5 m/s) | 0.250 |" in md
+
+
+def _line(y0: float, y1: float, x0: float = -30.0, x1: float = 30.0) -> np.ndarray:
+    t = np.linspace(0.0, 1.0, 20)[:, None]
+    return np.array([x0, y0]) * (1 - t) + np.array([x1, y1]) * t
+
+
+def test_lane_spacing_by_hand():
+    """Sample 0: the ego on the centerline at y = 0.3, an oncoming one at 3.8 and one at -7:
+    3.5 m. Sample 1: the nearest centerline 2 m to the side (the ego on none; the divider at
+    0 is no centerline): NaN. Sample 2: centerlines at 0 and 0.6 (the same lane), a diagonal
+    (45 deg, not parallel) and one at 7 m (farther than a neighbouring lane): NaN."""
+    lines = [
+        (_line(0.3, 0.3), CENTERLINE),
+        (_line(3.8, 3.8, 30.0, -30.0), CENTERLINE),
+        (_line(-7.0, -7.0), CENTERLINE),
+        (_line(2.0, 2.0), CENTERLINE),
+        (_line(0.0, 0.0), DIVIDER),
+        (_line(0.0, 0.0), CENTERLINE),
+        (_line(0.6, 0.6), CENTERLINE),
+        (_line(-10.0, 10.0, -10.0, 10.0), CENTERLINE),
+        (_line(7.0, 7.0), CENTERLINE),
+    ]
+    points = np.stack([p for p, _ in lines])
+    cls = np.array([c for _, c in lines])
+    got = lane_spacing(points, cls, np.array([0, 3, 5, 9]))
+    assert got[0] == pytest.approx(3.5) and np.isnan(got[1:]).all()
+    # the oncoming centerline alone beside a lane 4.1 m away on the other side: the nearer wins
+    both = np.stack([_line(0.3, 0.3), _line(3.8, 3.8, 30.0, -30.0), _line(-3.8, -3.8)])
+    assert lane_spacing(both, np.full(3, CENTERLINE), np.array([0, 3]))[0] == pytest.approx(3.5)
