@@ -10,10 +10,11 @@ from ntt.geometry import arc_length, point_to_polyline
 from ntt.scenario.procedural import TownStyle, TrafficConfig, generate_scenario
 from ntt.scenario.procedural.boxes import box_corners, boxes_overlap
 from ntt.scenario.validate import validate_scenario
-from ntt.vocabulary import PEDESTRIAN, VEHICLE
+from ntt.vocabulary import CYCLIST, OBSTACLE, PEDESTRIAN, VEHICLE
 
 SEEDS = range(20)
 CFG = TrafficConfig()
+STYLES = {"default": TownStyle.default(), "heldout": TownStyle.heldout()}
 
 
 def _inside_any(points: np.ndarray, polygons: list[np.ndarray]) -> np.ndarray:
@@ -42,9 +43,17 @@ def test_scenario_contract(scenarios):
         assert scn.source == "procedural" and scn.dt == pytest.approx(0.1) and scn.num_steps == steps == 201
         validate_scenario(scn)
         a = scn.agents
-        assert set(np.unique(a.cls)) <= {VEHICLE, PEDESTRIAN} and a.valid.any(1).all()
-        ped = a.cls == PEDESTRIAN
-        assert (a.length[ped] < 1.0).all() and (a.length[~ped] > 3.5).all()
+        assert a.valid.any(1).all()
+        # pedestrians, vehicles, parked bicycles (cyclist), cones and barriers (obstacle)
+        for cls, (lo, hi) in ((PEDESTRIAN, (0.5, 0.7)), (VEHICLE, (4.2, 8.5)), (CYCLIST, (1.6, 1.9))):
+            assert ((a.length[a.cls == cls] >= lo) & (a.length[a.cls == cls] <= hi)).all(), cls
+        cone = (a.cls == OBSTACLE) & (a.length < 1.0)
+        assert (a.length[cone] == a.width[cone]).all() and (a.length[cone] >= 0.35).all()
+        assert (
+            (a.length[(a.cls == OBSTACLE) & ~cone] >= 1.8) & (a.width[(a.cls == OBSTACLE) & ~cone] == 0.4)
+        ).all()
+        static = (a.cls == CYCLIST) | (a.cls == OBSTACLE)
+        assert not np.abs(a.vel[static]).any() and a.valid[static].all()
         assert scn.ego.length == pytest.approx(4.084) and scn.ego.width == pytest.approx(1.85)
 
 
@@ -70,7 +79,8 @@ def test_ego_dynamics_within_limits(scenarios):
         assert accel.max() <= CFG.ego_accel + 1e-6 and accel.min() >= -CFG.ego_max_decel - 1e-6
         yaw_rate = np.diff(np.unwrap(e.yaw)) / scn.dt
         assert np.abs(speed[:-1] * yaw_rate).max() < 3.5, scn.scenario_id  # lateral acceleration
-        assert speed.max() <= CFG.ego_speed_max + 0.1
+        top = max(hi for _, hi in STYLES[scn.meta["style"]].speed_limits)
+        assert speed.max() <= CFG.ego_speed_factor_max * top + 0.1
         # velocity agrees with the motion of the box centre (yaw is the smoothed path heading)
         moved = np.diff(e.xy, axis=0) / scn.dt
         err = np.linalg.norm(moved - (e.vel[:-1] + e.vel[1:]) / 2, axis=1)
@@ -113,9 +123,11 @@ def test_agents_touching_the_ego_are_removed():
     """A reckless ego (weak brakes, short gaps) does run into traffic; the generator then drops
     those agents and re-simulates, so the output still has no ego collision."""
     reckless = TrafficConfig(ego_max_decel=0.5, min_gap=0.5, headway=0.3, max_resim=1, num_vehicles=60)
-    scn = generate_scenario(1, TownStyle.default(), reckless)
+    scn = generate_scenario(4, TownStyle.default(), reckless)
     assert scn.meta["resims"] == 1
-    assert scn.agents.num_agents < reckless.num_vehicles + reckless.num_parked + reckless.num_pedestrians
+    street_objects = sum(i.startswith("street_object_") for i in scn.agents.ids)  # off the road
+    moving_and_parked = reckless.num_vehicles + reckless.num_parked + reckless.num_pedestrians
+    assert scn.agents.num_agents - street_objects < moving_and_parked
     e, a = scn.ego, scn.agents
     ce = box_corners(e.xy, e.yaw, e.length, e.width)
     ca = box_corners(a.xy, a.yaw, a.length[:, None], a.width[:, None])

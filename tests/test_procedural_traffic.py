@@ -132,7 +132,7 @@ def test_crossers_start_within_reach_of_their_crossing():
         # (walked along the sidewalk, a little longer than along the reference line where it bends)
         assert (walked <= 1.2 * CFG.ped_cross_reach).all() and (walked >= 2.0).all()
         crossers += int(cross.sum())
-    assert crossers >= 0.1 * CFG.num_pedestrians * n
+    assert crossers >= 0.5 * CFG.ped_cross_prob * CFG.num_pedestrians * n
 
 
 def test_agents_near_the_ego_fill_the_bev_range():

@@ -1,8 +1,9 @@
 """The procedural driving world, the embedded default data source.
 
 ``generate_scenario(seed, style, traffic)`` draws a town (:mod:`.town`), the ego's route and
-path (:mod:`.expert`), traffic and parked cars (:mod:`.traffic`) and pedestrians
-(:mod:`.pedestrians`), most of them near the ego's drive (:mod:`.near_ego`), and simulates
+path (:mod:`.expert`), traffic and parked cars (:mod:`.traffic`), pedestrians
+(:mod:`.pedestrians`) and static street objects (:mod:`.street_objects`: cones, barriers,
+parked bicycles), most of them near the ego's drive (:mod:`.near_ego`), and simulates
 ``traffic.duration_s`` at 10 Hz (:mod:`.simulate`). Global frame: x east, y north, meters,
 radians. Deterministic: the only randomness is ``np.random.default_rng(seed)``.
 
@@ -20,9 +21,10 @@ import numpy as np
 from ntt.scenario.procedural.boxes import box_corners, boxes_overlap
 from ntt.scenario.procedural.expert import EgoPlan, plan_ego
 from ntt.scenario.procedural.near_ego import ego_drive, start_xy
-from ntt.scenario.procedural.paths import make_paths, speed_envelope, stack_entries
+from ntt.scenario.procedural.paths import lane_values, make_paths, speed_envelope, stack_entries
 from ntt.scenario.procedural.pedestrians import Pedestrians, spawn_pedestrians
 from ntt.scenario.procedural.simulate import SimInput, SimResult, simulate
+from ntt.scenario.procedural.street_objects import StreetObjects, place_street_objects
 from ntt.scenario.procedural.style import TownStyle, TrafficConfig
 from ntt.scenario.procedural.town import Town, build_town
 from ntt.scenario.procedural.traffic import Parked, Vehicles, place_parked, spawn_vehicles
@@ -42,7 +44,9 @@ def _priority(town: Town, ego: EgoPlan, cfg: TrafficConfig) -> frozenset[int]:
 
 def _sim_input(town: Town, ego: EgoPlan, veh: Vehicles, peds: Pedestrians, cfg: TrafficConfig) -> SimInput:
     paths = make_paths([ego.polyline] + veh.polylines)
-    v_des = np.concatenate([[ego.v_des], veh.v_des])
+    entries = stack_entries([ego.entries] + veh.entries)
+    factor = np.concatenate([[ego.speed_factor], veh.speed_factor])
+    v_des = factor[:, None] * lane_values(paths, entries, town.speed_limit)
     v_env = speed_envelope(paths, v_des, cfg.lat_accel, cfg.curve_decel)
     s0 = np.concatenate([[ego.s0], veh.s0])
     v0 = np.minimum(np.concatenate([[ego.v0], veh.v0]), paths.lookup(v_env, s0))
@@ -53,7 +57,7 @@ def _sim_input(town: Town, ego: EgoPlan, veh: Vehicles, peds: Pedestrians, cfg: 
     max_decel[0] = cfg.ego_max_decel
     return SimInput(
         paths=paths,
-        entries=stack_entries([ego.entries] + veh.entries),
+        entries=entries,
         s0=s0,
         v0=v0,
         v_env=v_env,
@@ -76,8 +80,15 @@ def _sim_input(town: Town, ego: EgoPlan, veh: Vehicles, peds: Pedestrians, cfg: 
 
 
 def _tracks(
-    x: SimInput, res: SimResult, veh: Vehicles, parked: Parked, peds: Pedestrians, dt: float
+    x: SimInput,
+    res: SimResult,
+    veh: Vehicles,
+    parked: Parked,
+    peds: Pedestrians,
+    objects: StreetObjects,
+    dt: float,
 ) -> tuple[EgoTrack, Tracks]:
+    """The ego and the agents: vehicles, parked cars, pedestrians, then the street objects."""
     xy, yaw = x.paths.sample(res.s)  # (T, V, 2), (T, V)
     heading = np.stack([np.cos(yaw), np.sin(yaw)], -1)
     vel = res.v[..., None] * heading
@@ -97,19 +108,25 @@ def _tracks(
         parts_yaw.append(pyaw)
         parts_vel.append(speed[..., None] * np.stack([np.cos(pyaw), np.sin(pyaw)], -1))
         parts_valid.append(res.ped_valid)
+    n_obj = len(objects.length)
+    parts_xy.append(np.broadcast_to(objects.pose[None, :, :2], (steps, n_obj, 2)))
+    parts_yaw.append(np.broadcast_to(objects.pose[None, :, 2], (steps, n_obj)))
+    parts_vel.append(np.zeros((steps, n_obj, 2)))
+    parts_valid.append(np.ones((steps, n_obj), bool))
     agents = Tracks(
         xy=np.concatenate(parts_xy, 1).transpose(1, 0, 2).copy(),
         yaw=np.concatenate(parts_yaw, 1).T.copy(),
         vel=np.concatenate(parts_vel, 1).transpose(1, 0, 2).copy(),
-        length=np.concatenate([veh.length, parked.length, peds.size]),
-        width=np.concatenate([veh.width, parked.width, peds.size]),
-        cls=np.concatenate([np.full(len(veh.length) + n_park, VEHICLE), np.full(n_ped, PEDESTRIAN)]).astype(
-            np.int64
-        ),
+        length=np.concatenate([veh.length, parked.length, peds.size, objects.length]),
+        width=np.concatenate([veh.width, parked.width, peds.size, objects.width]),
+        cls=np.concatenate(
+            [np.full(len(veh.length) + n_park, VEHICLE), np.full(n_ped, PEDESTRIAN), objects.cls]
+        ).astype(np.int64),
         valid=np.concatenate(parts_valid, 1).T.copy(),
         ids=[f"vehicle_{i}" for i in range(len(veh.length))]
         + [f"parked_{i}" for i in range(n_park)]
-        + [f"pedestrian_{i}" for i in range(n_ped)],
+        + [f"pedestrian_{i}" for i in range(n_ped)]
+        + [f"street_object_{i}" for i in range(n_obj)],
     )
     return ego, agents
 
@@ -155,20 +172,21 @@ def generate_scenario(
     veh = spawn_vehicles(rng, town, style, cfg, plan, drive)
     parked = place_parked(rng, town, cfg, plan, drive)
     peds = spawn_pedestrians(rng, town, style, cfg, start_xy(plan), drive)
+    objects = place_street_objects(rng, town, style, cfg, drive)
     x = _sim_input(town, plan, veh, peds, cfg)
     steps = int(round(cfg.duration_s / cfg.dt)) + 1
-    n_veh, n_park = len(veh.length), len(parked.length)
-    keep = np.ones(n_veh + n_park + len(peds.speed), bool)
+    n_veh, n_park, n_ped = len(veh.length), len(parked.length), len(peds.speed)
+    keep = np.ones(n_veh + n_park + n_ped + len(objects.length), bool)
     resims = 0
     while True:
         res = simulate(town, x, cfg, steps, stop_back=style.crossing_width + 1.0)
-        ego, agents = _tracks(x, res, veh, parked, peds, cfg.dt)
+        ego, agents = _tracks(x, res, veh, parked, peds, objects, cfg.dt)
         hit = ego_collisions(ego, agents) & keep
         if not hit.any() or resims == cfg.max_resim:
             break
         keep &= ~hit
         x.enabled[1:] = keep[:n_veh]
-        x.ped_enabled = keep[n_veh + n_park :]
+        x.ped_enabled = keep[n_veh + n_park : n_veh + n_park + n_ped]
         resims += 1
     agents = _keep(agents, keep & ~hit)
     return Scenario(

@@ -3,9 +3,12 @@
 
 Route search is Dijkstra over states (lane, arrived by a lane change?): a lane continues to its
 successors at the cost of its length, and a long enough road lane changes to its left / right
-neighbour at ``lane_change_cost`` (not twice in a row). The destination is a road lane at least
-one full drive ahead (``ego_speed * duration + margin``); with probability ``turn_prob`` it is
-the candidate whose route makes the most turns during the drive, so that turns are common.
+neighbour at ``lane_change_cost`` (not twice in a row). The ego's desired speed is a factor
+(``ego_speed_factor_*``) of each lane's speed limit; its *drive* is how far it would get in
+``duration_s`` at that speed (curves and traffic only shorten it). The destination is a road
+lane at least one drive at the start lane's desired speed plus a margin ahead, and the path
+built to it must cover the drive; with probability ``turn_prob`` it is the candidate whose route
+makes the most turns during most of that drive, so that turns are common.
 
 A lane change from lane a to its neighbour b blends the two centerlines with the quintic
 smoothstep 10u^3 - 15u^4 + 6u^5 over ``lane_change_length`` (zero lateral speed and
@@ -39,15 +42,19 @@ class PlanningError(ValueError):
 class EgoPlan:
     """polyline (R, 2) the whole route path; entries (lane, off, start, end) as in
     :class:`~ntt.scenario.procedural.paths.LaneEntries`; lanes the route's lane sequence; s0 (m),
-    v0 (m/s) the initial arc length and speed; v_des (m/s); lane changes: path arc length of
-    each blend start, the target lane and its entry offset."""
+    v0 (m/s) the initial arc length and speed; speed_factor: the desired speed / the lane's speed
+    limit; v_des (m/s) the desired speed on the start lane; drive (m) the drive's length (module
+    docstring); lane changes: path arc length of each blend start, the target lane and its entry
+    offset."""
 
     polyline: np.ndarray
     entries: list[tuple[int, float, float, float]]
     lanes: list[int]
     s0: float
     v0: float
+    speed_factor: float
     v_des: float
+    drive: float
     lc_start: np.ndarray
     lc_lane: np.ndarray
     lc_off: np.ndarray
@@ -120,6 +127,24 @@ def _build_path(rng: np.random.Generator, town: Town, cfg: TrafficConfig, states
     return np.concatenate(pieces), entries, lanes, lcs
 
 
+def drive_length(
+    entries: list[tuple[int, float, float, float]], speed: np.ndarray, s0: float, duration: float
+) -> float:
+    """How far (m) a path with ``entries`` takes a vehicle from arc length ``s0`` in ``duration``
+    (s) at ``speed`` (L,) m/s on each lane (the lower one where two lanes' windows overlap)."""
+    cuts = np.unique(np.maximum([x for e in entries for x in e[2:]], s0))
+    mid = (cuts[:-1] + cuts[1:]) / 2
+    v = np.full(len(mid), np.inf)
+    for lane, _, a, b in entries:
+        on = (mid > a) & (mid < b)
+        v[on] = np.minimum(v[on], speed[lane])
+    t = np.concatenate([[0.0], np.cumsum(np.diff(cuts) / v)])
+    if t[-1] <= duration:
+        return float(cuts[-1] - s0)
+    k = int(np.searchsorted(t, duration, side="right")) - 1  # t[k] <= duration < t[k + 1]
+    return float(cuts[k] + (duration - t[k]) * v[k] - s0)
+
+
 def _turns_during(town: Town, states: list[int], dist: np.ndarray, horizon: float) -> int:
     n = town.map.num_lanes
     return sum(1 for s in states if town.lane_turn[s % n] != STRAIGHT and dist[s] < horizon)
@@ -134,7 +159,8 @@ def plan_ego(rng: np.random.Generator, town: Town, style: TownStyle, cfg: Traffi
     for _ in range(START_TRIES):
         start = int(rng.choice(road))
         length = float(town.lane_length[start])
-        v_des = rng.uniform(cfg.ego_speed_min, cfg.ego_speed_max)
+        factor = rng.uniform(cfg.ego_speed_factor_min, cfg.ego_speed_factor_max)
+        v_des = factor * float(town.speed_limit[start])
         v0 = v_des * rng.uniform(0.6, 0.9)
         s_hi = length - v0**2 / (2 * cfg.comfort_decel) - style.crossing_width - cfg.request_margin
         if s_hi < 5.0:
@@ -159,8 +185,21 @@ def plan_ego(rng: np.random.Generator, town: Town, style: TownStyle, cfg: Traffi
             if built is None:
                 continue
             poly, entries, lanes, lcs = built
-            if arc_length(poly)[-1] < s0 + drive + 10.0:
+            covers = drive_length(entries, factor * town.speed_limit, s0, cfg.duration_s)
+            if arc_length(poly)[-1] < s0 + covers + 10.0:
                 continue
             lc = np.array(lcs, dtype=np.float64).reshape(-1, 3)
-            return EgoPlan(poly, entries, lanes, s0, v0, v_des, lc[:, 0], lc[:, 1].astype(np.int64), lc[:, 2])
+            return EgoPlan(
+                poly,
+                entries,
+                lanes,
+                s0,
+                v0,
+                factor,
+                v_des,
+                covers,
+                lc[:, 0],
+                lc[:, 1].astype(np.int64),
+                lc[:, 2],
+            )
     raise PlanningError(f"style {style.name!r}: no ego route of {cfg.duration_s} s found")

@@ -2,10 +2,10 @@
 so that the ego meets them (global frame, meters).
 
 The *drive* is the ego's path from ``near_ego_behind`` behind its start to where it would be
-after ``duration_s`` at its desired speed, sampled every ``DRIVE_SPACING`` m. A place is *near*
-the drive when it lies within ``near_ego_radius`` of a drive sample (the distance to the path
-itself may be up to ``DRIVE_SPACING / 2`` less). The radius covers the BEV range's half width
-(15 m) plus the arms of the junctions the ego passes.
+after ``duration_s`` at its desired speed (``EgoPlan.drive``), sampled every ``DRIVE_SPACING``
+m. A place is *near* the drive when it lies within ``near_ego_radius`` of a drive sample (the
+distance to the path itself may be up to ``DRIVE_SPACING / 2`` less). The radius covers the
+BEV range's half width (15 m) plus the arms of the junctions the ego passes.
 
 The ego's own lanes are the exception: a vehicle may start on them only at a *safe gap* to the
 ego (:func:`safe_gap`), so that the ego never starts in a collision it cannot brake out of.
@@ -47,7 +47,7 @@ def ego_drive(ego: EgoPlan, cfg: TrafficConfig) -> Drive:
         raise ValueError(f"near_ego_radius must be > 0, got {cfg.near_ego_radius}")
     length = arc_length(ego.polyline)[-1]
     a = max(ego.s0 - cfg.near_ego_behind, 0.0)
-    b = min(ego.s0 + ego.v_des * cfg.duration_s, length)
+    b = min(ego.s0 + ego.drive, length)
     points = interpolate_at(ego.polyline, np.linspace(a, b, int(np.ceil((b - a) / DRIVE_SPACING)) + 1))
     return Drive(points, cfg.near_ego_radius, cKDTree(points))
 

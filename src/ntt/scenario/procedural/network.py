@@ -2,10 +2,14 @@
 x east, y north, meters).
 
 Each road (graph edge ``u -> v``) has the same number of lanes in both directions, one lane
-width, and a shoulder (a parking strip or a gutter) between its outermost lane and the curb.
+width, a speed limit, and a shoulder (a parking strip or a gutter) between its outermost lane
+and the curb. The roads of one grid line (a row or a column of the grid: a *corridor*) share
+their lane count, lane width and speed limit, so that an arterial runs on through its
+junctions (a road at a junction too crowded for its block loses lanes).
 Its *reference line* (the divider between the two directions) runs from the junction mouth at
 ``u`` to the mouth at ``v``; a curved road bends smoothly in between (lateral offset
-``A sin^2(pi q)``, flat at both mouths, so every road meets its junction straight).
+``A sin^2(pi q)``, flat at both mouths, so every road meets its junction straight), no tighter
+than ``min_curve_radius`` nor than its speed limit allows at ``curve_design_accel``.
 """
 
 from __future__ import annotations
@@ -22,8 +26,9 @@ REFERENCE_SPACING = 2.5  # vertex spacing of the reference lines (m)
 @dataclass
 class RoadNetwork:
     """nodes (N, 2) junction centres; edges (E, 2) node ids (u, v); per road (E,):
-    lanes_per_dir, lane_width (m), shoulder (m), parking (bool); setback (N,) distance from a
-    junction centre to its road mouths (m); reference: E polylines (n, 2), mouth u -> mouth v."""
+    lanes_per_dir, lane_width (m), shoulder (m), parking (bool), speed_limit (m/s); setback (N,)
+    distance from a junction centre to its road mouths (m); reference: E polylines (n, 2),
+    mouth u -> mouth v."""
 
     nodes: np.ndarray
     edges: np.ndarray
@@ -33,6 +38,7 @@ class RoadNetwork:
     parking: np.ndarray
     setback: np.ndarray
     reference: list[np.ndarray]
+    speed_limit: np.ndarray
 
     @property
     def half_width(self) -> np.ndarray:
@@ -112,7 +118,13 @@ def _setbacks(style: TownStyle, nodes: np.ndarray, edges: np.ndarray, half: np.n
 
 
 def _reference(
-    rng: np.random.Generator, style: TownStyle, a: np.ndarray, b: np.ndarray, ra: float, rb: float
+    rng: np.random.Generator,
+    style: TownStyle,
+    a: np.ndarray,
+    b: np.ndarray,
+    ra: float,
+    rb: float,
+    speed_limit: float,
 ) -> np.ndarray:
     length = float(np.linalg.norm(b - a))
     d = (b - a) / length
@@ -122,12 +134,8 @@ def _reference(
     amp = 0.0
     if rng.random() < style.curve_prob:
         # max curvature of A sin^2(pi u) over the span is 2 pi^2 A / span^2
-        amp = (
-            rng.choice([-1.0, 1.0])
-            * rng.uniform(0.4, 1.0)
-            * span**2
-            / (2 * np.pi**2 * style.min_curve_radius)
-        )
+        radius = max(style.min_curve_radius, speed_limit**2 / style.curve_design_accel)
+        amp = rng.choice([-1.0, 1.0]) * rng.uniform(0.4, 1.0) * span**2 / (2 * np.pi**2 * radius)
         amp = float(np.clip(amp, -0.2 * span, 0.2 * span))
     offset = amp * np.sin(np.pi * (q - ra) / span) ** 2
     return a + q[:, None] * d + offset[:, None] * nrm
@@ -139,11 +147,18 @@ def build_network(rng: np.random.Generator, style: TownStyle) -> RoadNetwork:
         style.lane_count_probs
     ):
         raise ValueError("lane_count_probs must match lane_counts and sum to 1")
+    if min(style.lane_counts) < 1 or max(style.lane_counts) > len(style.speed_limits):
+        raise ValueError(f"speed_limits must give a range for each of lane_counts {style.lane_counts}")
     nodes, edges = _grid(rng, style)
     edges = _remove_edges(rng, len(nodes), edges, style.remove_edge_prob)
     n_edges = len(edges)
-    lanes = rng.choice(np.asarray(style.lane_counts), size=n_edges, p=np.asarray(style.lane_count_probs))
-    width = rng.uniform(style.lane_width_min, style.lane_width_max, n_edges)
+    nx, ny = style.grid_nodes
+    u = edges[:, 0]
+    line = np.where(edges[:, 1] - u == 1, u // nx, ny + u % nx)  # row iy, or ny + column ix
+    counts, probs = np.asarray(style.lane_counts), np.asarray(style.lane_count_probs)
+    lanes = rng.choice(counts, size=nx + ny, p=probs)[line]
+    width = rng.uniform(style.lane_width_min, style.lane_width_max, nx + ny)[line]
+    limit_u = rng.random(nx + ny)[line]  # where each corridor's speed limit lies in its lane count's range
     parking = rng.random(n_edges) < style.parking_prob
     shoulder = np.where(parking, style.parking_width, style.gutter_width)
     length = np.linalg.norm(nodes[edges[:, 1]] - nodes[edges[:, 0]], axis=1)
@@ -158,5 +173,10 @@ def build_network(rng: np.random.Generator, style: TownStyle) -> RoadNetwork:
         lanes = np.where(crowded, lanes - 1, lanes)
     else:
         raise ValueError(f"style {style.name!r}: blocks too small for its roads (raise block_min)")
-    ref = [_reference(rng, style, nodes[u], nodes[v], setback[u], setback[v]) for u, v in edges]
-    return RoadNetwork(nodes, edges, lanes, width, shoulder, parking, setback, ref)
+    lo, hi = np.asarray(style.speed_limits, dtype=np.float64)[lanes - 1].T
+    limit = lo + limit_u * (hi - lo)
+    ref = [
+        _reference(rng, style, nodes[u], nodes[v], setback[u], setback[v], float(lim))
+        for (u, v), lim in zip(edges, limit, strict=True)
+    ]
+    return RoadNetwork(nodes, edges, lanes, width, shoulder, parking, setback, ref, limit)

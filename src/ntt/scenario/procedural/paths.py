@@ -79,10 +79,13 @@ def make_paths(polylines: list[np.ndarray], ds: float = GRID_SPACING) -> PathSet
 
 def speed_envelope(paths: PathSet, v_des: np.ndarray, lat_accel: float, decel: float) -> np.ndarray:
     """(V, N) highest speed at each grid point such that the agent keeps ``|v^2 kappa| <=
-    lat_accel`` at every later point while braking at most ``decel`` and never exceeds v_des:
+    lat_accel`` at every later point while braking at most ``decel`` and never exceeds its
+    desired speed v_des, (V,) or per grid point (V, N):
     v_env(s)^2 = min_{s' >= s} v_lim(s')^2 + 2 decel (s' - s)."""
     kappa = np.abs(paths.curvature)
-    v_lim2 = np.minimum(v_des[:, None] ** 2, lat_accel / np.maximum(kappa, 1e-9))
+    v_des = np.asarray(v_des, dtype=np.float64)
+    v_des = v_des[:, None] if v_des.ndim == 1 else v_des
+    v_lim2 = np.minimum(v_des**2, lat_accel / np.maximum(kappa, 1e-9))
     s = np.arange(kappa.shape[1]) * paths.ds
     w = v_lim2 + 2 * decel * s
     m = np.minimum.accumulate(w[:, ::-1], axis=1)[:, ::-1]
@@ -111,6 +114,23 @@ def stack_entries(rows: list[list[tuple[int, float, float, float]]]) -> LaneEntr
         lane[i, : len(r)] = arr[:, 0].astype(np.int64)
         off[i, : len(r)], start[i, : len(r)], end[i, : len(r)] = arr[:, 1], arr[:, 2], arr[:, 3]
     return LaneEntries(lane, off, start, end)
+
+
+def lane_values(paths: PathSet, entries: LaneEntries, values: np.ndarray) -> np.ndarray:
+    """(V, N) a per-lane value (L,) on each path's grid: at each grid point the smallest value
+    of the lanes whose windows hold it (two during a lane change); past the last window, the
+    last lane's value."""
+    n = paths.xy.shape[1]
+    out = np.full((len(entries.lane), n), np.inf)
+    for i, (lanes, start, end) in enumerate(zip(entries.lane, entries.start, entries.end, strict=True)):
+        valid = lanes >= 0
+        a = np.ceil(start[valid] / paths.ds).astype(np.int64)
+        b = np.minimum(np.ceil(end[valid] / paths.ds), n).astype(np.int64)
+        row = out[i]
+        for k0, k1, v in zip(a.tolist(), b.tolist(), values[lanes[valid]].tolist(), strict=True):
+            np.minimum(row[k0:k1], v, out=row[k0:k1])
+        row[row == np.inf] = values[lanes[valid][-1]]
+    return out
 
 
 def chain_lanes(lanes: list[int], lane_length: np.ndarray) -> list[tuple[int, float, float, float]]:

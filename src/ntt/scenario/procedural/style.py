@@ -23,10 +23,14 @@ class TownStyle:
     remove_edge_prob: float = 0.25  # chance to drop a road between two 4-way junctions (-> T junctions)
     lane_counts: tuple[int, ...] = (1, 2, 3)  # lanes per direction, drawn per road ...
     lane_count_probs: tuple[float, ...] = (0.35, 0.45, 0.2)  # ... with these probabilities
-    lane_width_min: float = 3.0  # lane width (m), uniform per road
-    lane_width_max: float = 3.75
+    lane_width_min: float = 2.8  # lane width (m), uniform per road
+    lane_width_max: float = 4.6
+    # speed limit of a road (m/s), uniform in [lo, hi] of its lanes per direction (1, 2, 3):
+    # residential streets to arterials; a junction connector has the lower of its two roads'
+    speed_limits: tuple[tuple[float, float], ...] = ((7.0, 10.0), (9.0, 13.0), (12.5, 16.5))
     curve_prob: float = 0.5  # chance that a road bends between its junctions
-    min_curve_radius: float = 35.0  # tightest radius of a road's centre line (m)
+    min_curve_radius: float = 35.0  # tightest radius of a road's centre line (m) ...
+    curve_design_accel: float = 1.5  # ... at least v^2 / this for its speed limit v (m/s^2)
     parking_prob: float = 0.4  # chance that a road has parking strips on both sides
     parking_width: float = 2.5  # parking strip beyond the outermost lane (m)
     gutter_width: float = 0.4  # curb offset beyond the outermost lane without parking (m)
@@ -51,7 +55,8 @@ class TownStyle:
             node_jitter=8.0,
             remove_edge_prob=0.35,
             lane_count_probs=(0.15, 0.45, 0.4),
-            lane_width_min=3.2,
+            lane_width_min=3.0,
+            lane_width_max=4.8,
             curve_prob=0.75,
             min_curve_radius=28.0,
             parking_prob=0.6,
@@ -71,7 +76,14 @@ class TrafficConfig:
     dt: float = 0.1  # simulation step (s)
     num_vehicles: int = 30  # moving traffic vehicles
     num_parked: int = 30  # parked cars on parking strips (static: nearly free to simulate)
-    num_pedestrians: int = 24
+    num_pedestrians: int = 48
+    num_works: int = 3  # roadworks near the ego's drive (ntt.scenario.procedural.street_objects): cones ...
+    works_length_min: float = (
+        6.0  # ... every cone_spacing along the curb over a length uniform in [min, max] (m)
+    )
+    works_length_max: float = 20.0
+    cone_spacing: float = 2.0  # (m)
+    num_bike_racks: int = 3  # racks of 1-4 parked bicycles on the sidewalks near the drive
     spawn_scale: float = 150.0  # town-wide spawns: weight exp(-distance to the ego start / scale) (m)
     # Near the ego's drive (its path from near_ego_behind behind the start to duration_s at its
     # desired speed ahead; "near": within near_ego_radius of it), see ntt.scenario.procedural.near_ego:
@@ -85,10 +97,11 @@ class TrafficConfig:
     lead_gap_max: float = 30.0  # braking to its speed needs more, moved past a junction in the way
     truck_prob: float = 0.1  # vehicle sizes: truck 7.5 x 2.5, van 5.2 x 2.1, else car ~4.5 x 1.9
     van_prob: float = 0.15
-    vehicle_speed_min: float = 7.0  # traffic desired speed (m/s), uniform
-    vehicle_speed_max: float = 13.0
-    ego_speed_min: float = 8.0  # ego desired speed (m/s), uniform
-    ego_speed_max: float = 12.0
+    # desired speeds: a factor, uniform per vehicle, times the speed limit of the lane it is on
+    vehicle_speed_factor_min: float = 0.75  # traffic
+    vehicle_speed_factor_max: float = 1.1
+    ego_speed_factor_min: float = 0.9  # the ego
+    ego_speed_factor_max: float = 1.05
     accel: float = 1.8  # IDM a of traffic (m/s^2)
     ego_accel: float = 2.0  # IDM a of the ego (m/s^2)
     comfort_decel: float = 2.0  # IDM b (m/s^2)
@@ -97,7 +110,7 @@ class TrafficConfig:
     stop_gap: float = 1.0  # IDM minimum gap to a stop line (m)
     max_decel: float = 6.0  # braking limit of traffic (m/s^2)
     ego_max_decel: float = 4.0  # braking limit of the ego (m/s^2)
-    lat_accel: float = 2.0  # lateral acceleration that sets the speed in curves (m/s^2)
+    lat_accel: float = 1.5  # lateral acceleration that sets the speed in curves and turns (m/s^2)
     curve_decel: float = 1.5  # deceleration used to slow down before curves (m/s^2)
     lane_change_length: float = 40.0  # length of the ego's lane-change manoeuvre (m) ...
     lane_change_min_length: float = 25.0  # ... shortened down to this where the lane is short
@@ -106,7 +119,7 @@ class TrafficConfig:
     request_margin: float = 5.0  # junction reservation requested at headway + stopping distance + this (m)
     ped_speed_min: float = 1.0  # pedestrian walking speed (m/s), uniform
     ped_speed_max: float = 1.6
-    ped_cross_prob: float = 0.2  # chance that a pedestrian walks over a crossing ...
+    ped_cross_prob: float = 0.1  # chance that a pedestrian walks over a crossing ...
     ped_cross_reach: float = 20.0  # ... starting at most this far from it along the road (m)
     ped_late_prob: float = 0.3  # chance that a pedestrian appears during the scenario
     max_resim: int = 3  # re-simulations without agents that touched the ego (see generate_scenario)

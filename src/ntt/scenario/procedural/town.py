@@ -28,6 +28,7 @@ class Town:
     network, roads  the geometry it was built from (pedestrians and parking use them)
     lane_length     (L,) arc length of each lane (m)
     lane_turn       (L,) ntt.vocabulary.STRAIGHT (road lane or straight connector), LEFT or RIGHT
+    speed_limit     (L,) m/s: a road lane its road's, a connector the lower of its two lanes'
     conflict        (L, L) bool, connector lanes that must not be used at the same time
     clear           (L, L) arc length along lane i after which a vehicle on i no longer blocks
                     a conflicting lane j (m)
@@ -40,6 +41,7 @@ class Town:
     roads: Roads
     lane_length: np.ndarray
     lane_turn: np.ndarray
+    speed_limit: np.ndarray
     conflict: np.ndarray
     clear: np.ndarray
     passage_crossing: np.ndarray
@@ -99,12 +101,15 @@ def build_town(rng: np.random.Generator, style: TownStyle) -> Town:
     clear = np.zeros((n_lanes, n_lanes))
     clear[n_road:, n_road:] = conn.clear
     cid, s0, s1 = _lane_passages(roads, n_lanes)
+    road_limit = net.speed_limit[np.asarray(roads.lane_road, dtype=np.int64)]
+    conn_limit = np.minimum(road_limit[conn.src], road_limit[conn.dst])
     return Town(
         map=m,
         network=net,
         roads=roads,
         lane_length=np.concatenate([roads.lane_length, conn_len]),
         lane_turn=np.concatenate([np.full(n_road, STRAIGHT, dtype=np.int64), conn.turn]),
+        speed_limit=np.concatenate([road_limit, conn_limit]),
         conflict=conflict,
         clear=clear,
         passage_crossing=cid,

@@ -8,9 +8,12 @@ Moving vehicles, in this order (each kept only where it starts clear of the othe
 - a share ``near_ego_frac`` on road lanes near the ego's drive (:mod:`.near_ego`): the ego's
   lanes, their neighbours, the oncoming lanes and the arms of the junctions it passes;
 - the rest town-wide (lane weight ``exp(-distance to the ego start / spawn_scale)``).
-The last two drive random lane walks. On the ego's own lanes a vehicle starts only at the safe
-gap (:func:`~ntt.scenario.procedural.near_ego.safe_gap`) ahead of or behind the ego. Parked cars
-take a share ``parked_near_frac`` of the parking slots near the drive, the rest town-wide.
+The last two drive random lane walks. A vehicle's desired speed is a factor
+(``vehicle_speed_factor_*``; the lead vehicle's: a share of the ego's) times the speed limit of
+the lane it is on; it starts at a share of its desired speed there. On the ego's own lanes a
+vehicle starts only at the safe gap (:func:`~ntt.scenario.procedural.near_ego.safe_gap`) ahead
+of or behind the ego. Parked cars take a share ``parked_near_frac`` of the parking slots near
+the drive, the rest town-wide.
 """
 
 from __future__ import annotations
@@ -32,18 +35,19 @@ MIN_SPAWN_LANE = 20.0  # vehicles start on road lanes at least this long (m) ...
 SPAWN_START, SPAWN_END = 2.0, 8.0  # ... this far from the lane start, and from its crossing (m)
 EGO_HALF_LENGTH = EGO_LENGTH / 2
 LEAD_TRIES = 8  # positions tried for the lead vehicle
-LEAD_SPEED_MIN = 0.8  # a lead vehicle's initial and desired speeds: this share of the ego's or more
+LEAD_SPEED_MIN = 0.8  # a lead vehicle's initial speed and speed factor: this share of the ego's or more
 
 
 @dataclass
 class Vehicles:
-    """Moving vehicles: paths as lane sequences, initial state, IDM parameters, box sizes."""
+    """Moving vehicles: paths as lane sequences, initial state, speed factor (desired speed /
+    speed limit), box sizes."""
 
     polylines: list[np.ndarray]
     entries: list[list[tuple[int, float, float, float]]]
     s0: np.ndarray
     v0: np.ndarray
-    v_des: np.ndarray
+    speed_factor: np.ndarray
     length: np.ndarray
     width: np.ndarray
 
@@ -134,14 +138,14 @@ def spawn_vehicles(
     near = rng.integers(0, len(near_lane), 3 * n_near) if n_near else np.zeros(0, np.int64)
     n_cand = 1 + len(near) + len(far)  # candidate 0 is the lead vehicle
     lengths, widths = vehicle_sizes(rng, cfg, n_cand)
-    v_des = rng.uniform(cfg.vehicle_speed_min, cfg.vehicle_speed_max, n_cand)
-    v_start = v_des * rng.uniform(0.5, 1.0, n_cand)
+    factor = rng.uniform(cfg.vehicle_speed_factor_min, cfg.vehicle_speed_factor_max, n_cand)
+    start_share = rng.uniform(0.5, 1.0, n_cand)  # of the desired speed on the start lane
     ego_off: dict[int, float] = {}
     for lane, off, _, _ in ego.entries:
         ego_off.setdefault(lane, off)
     placed: dict[int, list[tuple[float, float]]] = {}
     out = Vehicles([], [], [], [], [], [], [])
-    need = cfg.vehicle_speed_max * cfg.duration_s + 30.0
+    need = cfg.vehicle_speed_factor_max * float(town.speed_limit.max()) * cfg.duration_s + 30.0
 
     def place(lanes: list[int], q: float, i: int, v_start: float) -> bool:
         """Start vehicle i (size index) at arc length q of lanes[0] at speed v_start (see
@@ -161,16 +165,19 @@ def spawn_vehicles(
         for name, value in (
             ("s0", q),
             ("v0", v0),
-            ("v_des", v_des[i]),
+            ("speed_factor", factor[i]),
             ("length", lengths[i]),
             ("width", widths[i]),
         ):
             getattr(out, name).append(value)
         return True
 
+    def start_v(i: int, lane: int) -> float:
+        return float(start_share[i] * factor[i] * town.speed_limit[lane])
+
     if n_all and rng.random() < cfg.lead_prob:
-        v_start[0] = ego.v0 * rng.uniform(LEAD_SPEED_MIN, 1.0)  # it goes with the flow ...
-        v_des[0] = ego.v_des * rng.uniform(LEAD_SPEED_MIN, 1.0)  # ... and the ego catches up
+        lead_v0 = ego.v0 * rng.uniform(LEAD_SPEED_MIN, 1.0)  # it goes with the flow ...
+        factor[0] = ego.speed_factor * rng.uniform(LEAD_SPEED_MIN, 1.0)  # ... and the ego catches up
         gap, reach = rng.uniform(cfg.lead_gap_min, cfg.lead_gap_max), EGO_HALF_LENGTH + lengths[0] / 2
         for _ in range(LEAD_TRIES):  # move on until the gap is safe at the speed it can start with
             at = _lead(town, style, ego, ego.s0 + reach + gap)
@@ -178,7 +185,7 @@ def spawn_vehicles(
                 break
             k, q = at
             gap = max(
-                gap, safe_gap(True, ego.v0, _start_speed(town, style, cfg, ego.lanes[k], q, v_start[0]), cfg)
+                gap, safe_gap(True, ego.v0, _start_speed(town, style, cfg, ego.lanes[k], q, lead_v0), cfg)
             )
             if ego.entries[k][1] + q - ego.s0 - reach >= gap:
                 lanes = [ego.lanes[k]]
@@ -186,22 +193,23 @@ def spawn_vehicles(
                     if nxt not in town.map.lane_successors[lanes[-1]]:
                         break
                     lanes.append(nxt)
-                place(lanes, q, 0, v_start[0])
+                place(lanes, q, 0, lead_v0)
                 break
     jitter = rng.uniform(-0.5, 0.5, len(near)) * 2.5
     for j, slot in enumerate(near.tolist()):
         if len(out.s0) >= n_near:
             break
-        lo, hi = _spawn_range(town, style, int(near_lane[slot]))
-        place([int(near_lane[slot])], float(np.clip(near_q[slot] + jitter[j], lo, hi)), 1 + j, v_start[1 + j])
+        lane = int(near_lane[slot])
+        lo, hi = _spawn_range(town, style, lane)
+        place([lane], float(np.clip(near_q[slot] + jitter[j], lo, hi)), 1 + j, start_v(1 + j, lane))
     far_q = rng.random(len(far))
     for j, lane in enumerate(far.tolist()):
         if len(out.s0) >= n_all:
             break
         lo, hi = _spawn_range(town, style, lane)
         i = 1 + len(near) + j
-        place([lane], lo + far_q[j] * max(hi - lo, 0.5), i, v_start[i])
-    for name in ("s0", "v0", "v_des", "length", "width"):
+        place([lane], lo + far_q[j] * max(hi - lo, 0.5), i, start_v(i, lane))
+    for name in ("s0", "v0", "speed_factor", "length", "width"):
         setattr(out, name, np.asarray(getattr(out, name), dtype=np.float64))
     return out
 
