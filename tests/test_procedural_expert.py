@@ -78,13 +78,50 @@ def test_ego_dynamics_within_limits(scenarios):
         accel = np.diff(speed) / scn.dt
         assert accel.max() <= CFG.ego_accel + 1e-6 and accel.min() >= -CFG.ego_max_decel - 1e-6
         yaw_rate = np.diff(np.unwrap(e.yaw)) / scn.dt
-        assert np.abs(speed[:-1] * yaw_rate).max() < 3.5, scn.scenario_id  # lateral acceleration
+        # lateral acceleration: the speed envelope's bound, plus what path smoothing adds
+        assert np.abs(speed[:-1] * yaw_rate).max() < 1.3 * CFG.lat_accel, scn.scenario_id
         top = max(hi for _, hi in STYLES[scn.meta["style"]].speed_limits)
         assert speed.max() <= CFG.ego_speed_factor_max * top + 0.1
         # velocity agrees with the motion of the box centre (yaw is the smoothed path heading)
         moved = np.diff(e.xy, axis=0) / scn.dt
         err = np.linalg.norm(moved - (e.vel[:-1] + e.vel[1:]) / 2, axis=1)
         assert (err < 0.1 * speed[:-1] + 0.3).all()
+
+
+def test_ego_speeds_cover_the_real_scenes(scenarios):
+    """The key-frame speeds of 20 drives span those of the two real nuScenes scenes (ego speed
+    p50 5.1, p90 8.5 m/s at their key frames, top speed 9.8 m/s; docs/benchmarks.md): a median
+    of urban driving, a p90 at least 7.5 m/s, the real top speed reached, some stops (the real
+    scenes crawl at 1.6 m/s but never stop; nuScenes has many waits at junctions)."""
+    speed = np.concatenate([np.linalg.norm(s.ego.vel[15:171:5], axis=1) for s in scenarios])
+    assert 4.0 <= np.median(speed) <= 7.0
+    assert np.percentile(speed, 90) >= 7.5 and speed.max() >= 9.8
+    assert 0.02 <= np.mean(speed < 0.5) <= 0.3
+
+
+def test_ego_slows_for_junction_turns(scenarios):
+    """On the middle third of each junction turn (a connector of >= 45 deg) the ego is no faster
+    than the lateral-acceleration bound sqrt(lat_accel * R), R = connector length / its heading
+    change (a right turn of R = 11.9 m at 1.5 m/s^2: 4.22 m/s), with 10 % for the path smoothing
+    and the IDM's lag."""
+    turns = 0
+    for scn in scenarios:
+        e, m = scn.ego, scn.map
+        speed = np.linalg.norm(e.vel, axis=1)
+        for lane in scn.route.lanes:
+            p = m.lanes[lane]
+            h = np.unwrap(np.arctan2(np.diff(p[:, 1]), np.diff(p[:, 0])))
+            length, turn = arc_length(p)[-1], abs(h[-1] - h[0])
+            if not m.lane_is_connector[lane] or turn < np.pi / 4:
+                continue
+            d, s = np.array([point_to_polyline(x, p) for x in e.xy]).T
+            mid = (d < 0.3) & (s > length / 3) & (s < 2 * length / 3)
+            if mid.sum() < 2:  # the drive ended before (or started after) this turn
+                continue
+            bound = np.sqrt(CFG.lat_accel * length / turn)
+            assert speed[mid].max() <= 1.1 * bound, (scn.scenario_id, lane, speed[mid].max(), bound)
+            turns += 1
+    assert turns >= 10
 
 
 def test_ego_keeps_moving_and_follows_its_route(scenarios):

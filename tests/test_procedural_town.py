@@ -8,8 +8,9 @@ import pytest
 from ntt.frames import wrap_angle
 from ntt.scenario.procedural import TownStyle, TrafficConfig, build_town, generate_scenario
 from ntt.scenario.procedural.boxes import box_corners, boxes_overlap
+from ntt.scenario.procedural.expert import drive_length
 from ntt.scenario.procedural.junctions import bezier
-from ntt.scenario.procedural.paths import make_paths, speed_envelope
+from ntt.scenario.procedural.paths import lane_values, make_paths, speed_envelope, stack_entries
 from ntt.vocabulary import LEFT, RIGHT, STRAIGHT
 
 STYLES = [TownStyle.default(), TownStyle.heldout()]
@@ -90,6 +91,60 @@ def test_junction_kinds_turns_and_curves(towns):
     assert {STRAIGHT, LEFT, RIGHT} <= turns
     assert counts <= {1, 2, 3} and len(counts) >= 2
     assert bent > 0
+
+
+def test_speed_limits_by_road_class_and_gentle_fast_roads(towns):
+    """A road's limit lies in the range of its lane count, both directions share it, a connector
+    has the lower of its two lanes' limits; a fast road bends no tighter than v^2 /
+    curve_design_accel (16 m/s at 1.5 m/s^2: 171 m), and the towns mix slow and fast roads."""
+    style, ts = towns
+    limits = []
+    for town in ts:
+        m, net, lim = town.map, town.network, town.speed_limit
+        road = ~m.lane_is_connector
+        lo, hi = np.asarray(style.speed_limits)[net.lanes_per_dir[m.lane_road[road]] - 1].T
+        assert ((lim[road] >= lo) & (lim[road] <= hi)).all()
+        assert np.array_equal(lim[road], net.speed_limit[m.lane_road[road]])
+        pred = m.lane_predecessors()
+        for c in np.flatnonzero(m.lane_is_connector):
+            assert lim[c] == min(lim[pred[c][0]], lim[m.lane_successors[c][0]])
+        for e, ref in enumerate(net.reference):
+            h = np.unwrap(np.arctan2(np.diff(ref[:, 1]), np.diff(ref[:, 0])))
+            step = np.linalg.norm(np.diff(ref, axis=0), axis=1)
+            kappa = np.abs(np.diff(h)) / ((step[1:] + step[:-1]) / 2)  # discrete curvature (1/m)
+            radius = max(style.min_curve_radius, net.speed_limit[e] ** 2 / style.curve_design_accel)
+            assert kappa.max(initial=0.0) <= 1.05 / radius, (e, 1 / kappa.max(), radius)
+        limits.append(net.speed_limit)
+    limits = np.concatenate(limits)
+    assert limits.min() < 9.0 and limits.max() > 14.0
+
+
+def test_lane_values_and_drive_length_by_hand():
+    """Path 0 runs on lanes 0 (0-60 m) and 1 (40-200 m; a lane change on 40-60 m); path 1 on lane
+    2 (0-30 m). Limits 10, 5, 8 m/s: path 0 gets 10 before 40 m, 5 from 40 m on (the slower of
+    the two on 40-60), path 1 gets 8 everywhere, past its end too."""
+    paths = make_paths([np.array([[0.0, 0.0], [200.0, 0.0]]), np.array([[0.0, 0.0], [30.0, 0.0]])])
+    entries = [[(0, 0.0, 0.0, 60.0), (1, -20.0, 40.0, 200.0)], [(2, 0.0, 0.0, 30.0)]]
+    speed = np.array([10.0, 5.0, 8.0])
+    got = lane_values(paths, stack_entries(entries), speed)
+    assert (got[0, :40] == 10.0).all() and (got[0, 40:] == 5.0).all() and (got[1] == 8.0).all()
+    # from 0 m for 10 s: 4 s to 40 m at 10 m/s, then 6 s at 5 m/s: 70 m
+    assert drive_length(entries[0], speed, 0.0, 10.0) == pytest.approx(70.0)
+    # from 20 m for 3 s: 2 s to 40 m, then 5 m: 25 m; a path that ends first: 200 - 20 m
+    assert drive_length(entries[0], speed, 20.0, 3.0) == pytest.approx(25.0)
+    assert drive_length(entries[0], speed, 20.0, 100.0) == pytest.approx(180.0)
+
+
+def test_speed_envelope_brakes_for_a_lower_limit_ahead():
+    """15 m/s on the first 100 m of a straight path, 8 m/s after: the envelope reaches 8 at 100 m
+    and, braking at 1.5 m/s^2, is sqrt(64 + 2 * 1.5 * d) d m before it (20 m: 11.14, 40 m:
+    13.56), 15 from sqrt((225 - 64) / 3) = 53.7 m before on."""
+    paths = make_paths([np.array([[0.0, 0.0], [200.0, 0.0]])])
+    v_des = np.where(np.arange(paths.xy.shape[1]) < 100, 15.0, 8.0)[None]
+    env = speed_envelope(paths, v_des, lat_accel=1.5, decel=1.5)[0]
+    assert env[100] == pytest.approx(8.0) and env[150] == pytest.approx(8.0)
+    assert env[80] == pytest.approx(np.sqrt(124.0)) and env[60] == pytest.approx(np.sqrt(184.0))
+    assert env[46] == pytest.approx(15.0) and env[47] < 15.0
 
 
 def test_turn_lanes_come_from_inner_and_outer_lanes(towns):

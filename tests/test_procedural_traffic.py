@@ -138,13 +138,14 @@ def test_crossers_start_within_reach_of_their_crossing():
 def test_agents_near_the_ego_fill_the_bev_range():
     """Minimum density (the brief's goal: mean >= 8 agents in the BEV range per sample), lead
     vehicles in a share of the samples, and the knobs matter: without near-ego spawning the
-    same counts give far fewer agents around the ego. The ego still drives."""
+    same counts give far fewer agents around the ego. The ego still drives. 12 drives per style:
+    a drive has its lead vehicle within 30 m at most key frames or at none."""
     town_wide = dataclasses.replace(
         CFG, near_ego_frac=0.0, parked_near_frac=0.0, ped_near_frac=0.0, lead_prob=0.0
     )
     for style in STYLES:
-        near = [scenario_density(generate_scenario(seed, style, CFG)) for seed in range(6)]
-        far = [scenario_density(generate_scenario(seed, style, town_wide)) for seed in range(6)]
+        near = [scenario_density(generate_scenario(seed, style, CFG)) for seed in range(12)]
+        far = [scenario_density(generate_scenario(seed, style, town_wide)) for seed in range(12)]
         counts = np.concatenate([d.in_range for d in near])
         assert counts.mean() >= 8.0 and np.percentile(counts, 95) >= 13.0, style.name
         assert np.concatenate([d.lead for d in near]).mean() >= 0.1, style.name  # town-wide: ~0.02

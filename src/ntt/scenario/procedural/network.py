@@ -2,10 +2,8 @@
 x east, y north, meters).
 
 Each road (graph edge ``u -> v``) has the same number of lanes in both directions, one lane
-width, a speed limit, and a shoulder (a parking strip or a gutter) between its outermost lane
-and the curb. The roads of one grid line (a row or a column of the grid: a *corridor*) share
-their lane count, lane width and speed limit, so that an arterial runs on through its
-junctions (a road at a junction too crowded for its block loses lanes).
+width, a speed limit (drawn for its number of lanes: residential streets to arterials), and a
+shoulder (a parking strip or a gutter) between its outermost lane and the curb.
 Its *reference line* (the divider between the two directions) runs from the junction mouth at
 ``u`` to the mouth at ``v``; a curved road bends smoothly in between (lateral offset
 ``A sin^2(pi q)``, flat at both mouths, so every road meets its junction straight), no tighter
@@ -152,14 +150,10 @@ def build_network(rng: np.random.Generator, style: TownStyle) -> RoadNetwork:
     nodes, edges = _grid(rng, style)
     edges = _remove_edges(rng, len(nodes), edges, style.remove_edge_prob)
     n_edges = len(edges)
-    nx, ny = style.grid_nodes
-    u = edges[:, 0]
-    line = np.where(edges[:, 1] - u == 1, u // nx, ny + u % nx)  # row iy, or ny + column ix
-    counts, probs = np.asarray(style.lane_counts), np.asarray(style.lane_count_probs)
-    lanes = rng.choice(counts, size=nx + ny, p=probs)[line]
-    width = rng.uniform(style.lane_width_min, style.lane_width_max, nx + ny)[line]
-    limit_u = rng.random(nx + ny)[line]  # where each corridor's speed limit lies in its lane count's range
+    lanes = rng.choice(np.asarray(style.lane_counts), size=n_edges, p=np.asarray(style.lane_count_probs))
+    width = rng.uniform(style.lane_width_min, style.lane_width_max, n_edges)
     parking = rng.random(n_edges) < style.parking_prob
+    limit_u = rng.random(n_edges)  # where each road's speed limit lies in its lane count's range
     shoulder = np.where(parking, style.parking_width, style.gutter_width)
     length = np.linalg.norm(nodes[edges[:, 1]] - nodes[edges[:, 0]], axis=1)
     for _ in range(8):  # narrow the roads at junctions too crowded for their blocks

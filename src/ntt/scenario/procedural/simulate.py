@@ -1,7 +1,8 @@
 """The traffic simulation at ``dt`` (10 Hz): vehicle 0 is the ego.
 
-Each vehicle follows its path with the IDM (desired speed: the curvature speed envelope a little
-ahead). Its gap is the smallest of
+Each vehicle follows its path with the IDM (desired speed: the speed envelope of curves and
+speed limits, here or a little ahead, the lower: it brakes early and speeds up only out of a
+curve). Its gap is the smallest of
 - the nearest vehicle ahead on any lane of its path (vehicles occupy every lane their box
   overlaps, so a vehicle changing lanes is seen in both);
 - a stop line before its next junction connector while its request is not granted: a vehicle
@@ -41,7 +42,7 @@ from ntt.scenario.procedural.style import TrafficConfig
 from ntt.scenario.procedural.town import Town
 
 LOOKAHEAD_ENTRIES = 4  # lanes ahead searched for a leader
-V0_PREVIEW = 1.0  # the desired speed is read this many seconds ahead (s)
+V0_PREVIEW = 1.0  # the desired speed: the envelope here or this many seconds ahead, the lower (s)
 RELEASE_MARGIN = 1.0  # a reservation is released this far after the rear leaves the connector (m)
 ROOM_MIN_SPEED = 3.0  # a leader slower than this (m/s) must have left room behind the connector
 
@@ -149,8 +150,9 @@ def simulate(town: Town, x: SimInput, cfg: TrafficConfig, steps: int, stop_back:
                 stop[0] = min(stop[0], lc_start[k] + hl_l[0])
         # IDM
         gap, v_lead = np.array(gaps), np.array(leads)
+        k_here = np.minimum((s * (1.0 / x.paths.ds)).astype(np.int64), n_grid - 1)
         k_env = np.minimum(((s + V0_PREVIEW * v) * (1.0 / x.paths.ds)).astype(np.int64), n_grid - 1)
-        v0 = env[env_row + k_env]
+        v0 = np.minimum(env[env_row + k_here], env[env_row + k_env])
         free = x.accel * (1 - (v / v0) ** 4)
         over = v > v0
         if over.any():
