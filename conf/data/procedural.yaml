@@ -30,7 +30,7 @@ styles:                         # TownStyle preset per split (ntt/scenario/proce
   train: default               # training towns
   val: default                 # validation towns (same style, other seeds)
   test: heldout                 # test towns come from a style never seen in training
-traffic:                        # TrafficConfig overrides (ntt/scenario/procedural/style.py; its defaults: 30 vehicles, 30 parked, 24 pedestrians, mostly near the ego), e.g.
+traffic:                        # TrafficConfig overrides (ntt/scenario/procedural/style.py; its defaults: 30 vehicles, 30 parked, 48 pedestrians, 3 roadworks, 3 bicycle racks, mostly near the ego), e.g.
   duration_s: 20.0              # scenario length (s)
 sample:                         # SampleConfig overrides (ntt/sample/config.py): nested nav / raster / map
   nav:                          # NavConfig (ntt/sample/config.py)

@@ -152,7 +152,7 @@ def stats_rows(stats: Sequence[dict]) -> tuple[list[str], list[list[str]]]:
         *[(f"ego speed {k} (m/s)", lambda s, k=k: s["ego_speed"][k]) for k in SPEED_KEYS],
         (f"stopped fraction (speed < {STOPPED_SPEED} m/s)", lambda s: s["stopped_fraction"]),
         *[(f"ego accel {k} (m/s^2, history)", lambda s, k=k: s["ego_accel"][k]) for k in ACCEL_KEYS],
-        *[(f"ego |speed x yaw rate| {k} (m/s^2)", lambda s, k=k: s["ego_lat_accel"][k])
+        *[(f"ego lateral accel (speed x yaw rate) {k} (m/s^2)", lambda s, k=k: s["ego_lat_accel"][k])
           for k in LAT_ACCEL_KEYS],
         ("lane spacing at the ego: samples measured", lambda s: s["lane_spacing"]["measured"]),
         *[(f"lane spacing at the ego {k} (m)", lambda s, k=k: s["lane_spacing"][k]) for k in SPACING_KEYS],
