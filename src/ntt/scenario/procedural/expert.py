@@ -43,9 +43,8 @@ class EgoPlan:
     """polyline (R, 2) the whole route path; entries (lane, off, start, end) as in
     :class:`~ntt.scenario.procedural.paths.LaneEntries`; lanes the route's lane sequence; s0 (m),
     v0 (m/s) the initial arc length and speed; speed_factor: the desired speed / the lane's speed
-    limit; v_des (m/s) the desired speed on the start lane; drive (m) the drive's length (module
-    docstring); lane changes: path arc length of each blend start, the target lane and its entry
-    offset."""
+    limit; drive (m) the drive's length (module docstring); lane changes: path arc length of each
+    blend start, the target lane and its entry offset."""
 
     polyline: np.ndarray
     entries: list[tuple[int, float, float, float]]
@@ -53,7 +52,6 @@ class EgoPlan:
     s0: float
     v0: float
     speed_factor: float
-    v_des: float
     drive: float
     lc_start: np.ndarray
     lc_lane: np.ndarray
@@ -196,7 +194,6 @@ def plan_ego(rng: np.random.Generator, town: Town, style: TownStyle, cfg: Traffi
                 s0,
                 v0,
                 factor,
-                v_des,
                 covers,
                 lc[:, 0],
                 lc[:, 1].astype(np.int64),
