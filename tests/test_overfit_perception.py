@@ -13,9 +13,11 @@ import torch
 
 SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "overfit_perception.py"
 SAMPLES, STEPS = 4, 200  # one sample of each scenario of the tiny data set (2 train, 1 val, 1 test)
-# a smaller model than the default (its 32 queries: more than the GT of any of these samples)
+# a smaller model than the default, with 64 agent queries (the default 32 are fewer than the GT
+# agents of some samples: roadworks, parked bicycles and pedestrians beside the ego)
 SMALL = [
     "model.dim=32",
+    "model.agent_decoder.num_queries=64",
     "model.encoder.widths=[16,32,32]",
     "model.map_decoder.num_layers=1",
     "model.map_decoder.ffn_dim=64",
@@ -24,8 +26,8 @@ SMALL = [
     "optim.lr=3e-3",
     "optim.warmup_steps=20",
 ]
-# AP floors on the training samples after STEPS steps (measured: map 0.47, det 0.88 trained;
-# 0.05, 0.09 with an all-zero raster; 0.00 untrained)
+# AP floors on the training samples after STEPS steps (measured: map 0.49, det 0.90 trained;
+# 0.14, 0.07 with an all-zero raster; 0.00 untrained)
 MAP_FLOOR, DET_FLOOR = 0.3, 0.6
 
 
