@@ -6,6 +6,7 @@ checkpoint leaves no stale best; a resume path that is no checkpoint is a one-li
 from __future__ import annotations
 
 import csv
+import math
 import pickle
 from pathlib import Path
 
@@ -45,13 +46,20 @@ def _last(run_dir: Path) -> dict:
 
 
 def _history(run_dir: Path) -> list[tuple]:
-    """metrics.csv as (epoch, step, logged keys, rounded values) per row, timing columns left out."""
+    """metrics.csv as (epoch, step, logged keys, rounded values; NaN, an empty subset, as the text)
+    per row, timing columns left out."""
     rows = list(csv.DictReader((run_dir / "csv" / "metrics.csv").open()))
     return [
         (
             r["epoch"],
             r["step"],
-            tuple(sorted((k, round(float(v), 3)) for k, v in r.items() if v and k != TIMING)),
+            tuple(
+                sorted(
+                    (k, round(float(v), 3) if math.isfinite(float(v)) else v)
+                    for k, v in r.items()
+                    if v and k != TIMING
+                )
+            ),
         )
         for r in rows
     ]
@@ -78,9 +86,10 @@ def test_kill_and_resume_equals_uninterrupted(data_root, tmp_path):
     assert a["state_dict"].keys() == b["state_dict"].keys()
     for k, v in a["state_dict"].items():
         assert torch.allclose(v, b["state_dict"][k], rtol=1e-5, atol=1e-6), k
-    keys = ("val/loss", "val/all/l2_stp3_avg", "val/all/col_box_avg", "val/const_vel/turning/l2_stp3_avg")
+    keys = ("val/loss", "val/all/l2_stp3_avg", "val/all/col_box_avg", "val/const_vel/all/l2_stp3_avg")
+    keys += ("val/const_vel/turning/l2_stp3_avg",)  # NaN in both where the val batch does not turn
     for key in keys:
-        assert resumed[key] == pytest.approx(straight[key], rel=1e-5, abs=1e-6), key
+        assert resumed[key] == pytest.approx(straight[key], rel=1e-5, abs=1e-6, nan_ok=True), key
     # metrics.csv: both epochs, each row once, as the uninterrupted run logged them
     history = _history(run_dir)
     assert {e for e, _, _ in history if e} == {"0", "1"}
