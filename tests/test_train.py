@@ -205,8 +205,10 @@ def test_ddp_on_two_cpu_processes_gives_the_single_process_test_metrics(data_roo
     assert "test/all/l2_stp3_avg" in keys and "test/const_vel/all/l2_stp3_avg" in keys
     # each process saw its own half: the summed count is the split's, not twice it
     assert float(rows["single"]["test/all/n"]) == float(rows["ddp"]["test/all/n"]) == 8
-    for k in keys:
-        assert float(rows["ddp"][k]) == pytest.approx(float(rows["single"][k]), rel=1e-4, abs=1e-4), k
+    for k in keys:  # an empty subset (the tiny test split need not turn) is NaN in both
+        assert float(rows["ddp"][k]) == pytest.approx(
+            float(rows["single"][k]), rel=1e-4, abs=1e-4, nan_ok=True
+        ), k
 
 
 def test_multirun_cli_two_jobs_own_dirs_and_one_results_table(data_root, tmp_path):
