@@ -10,10 +10,11 @@ from ntt.geometry import arc_length, point_to_polyline
 from ntt.scenario.procedural import TownStyle, TrafficConfig, generate_scenario
 from ntt.scenario.procedural.boxes import box_corners, boxes_overlap
 from ntt.scenario.validate import validate_scenario
-from ntt.vocabulary import PEDESTRIAN, VEHICLE
+from ntt.vocabulary import CYCLIST, OBSTACLE, PEDESTRIAN, VEHICLE
 
 SEEDS = range(20)
 CFG = TrafficConfig()
+STYLES = {"default": TownStyle.default(), "heldout": TownStyle.heldout()}
 
 
 def _inside_any(points: np.ndarray, polygons: list[np.ndarray]) -> np.ndarray:
@@ -42,9 +43,17 @@ def test_scenario_contract(scenarios):
         assert scn.source == "procedural" and scn.dt == pytest.approx(0.1) and scn.num_steps == steps == 201
         validate_scenario(scn)
         a = scn.agents
-        assert set(np.unique(a.cls)) <= {VEHICLE, PEDESTRIAN} and a.valid.any(1).all()
-        ped = a.cls == PEDESTRIAN
-        assert (a.length[ped] < 1.0).all() and (a.length[~ped] > 3.5).all()
+        assert a.valid.any(1).all()
+        # pedestrians, vehicles, parked bicycles (cyclist), cones and barriers (obstacle)
+        for cls, (lo, hi) in ((PEDESTRIAN, (0.5, 0.7)), (VEHICLE, (4.2, 8.5)), (CYCLIST, (1.6, 1.9))):
+            assert ((a.length[a.cls == cls] >= lo) & (a.length[a.cls == cls] <= hi)).all(), cls
+        cone = (a.cls == OBSTACLE) & (a.length < 1.0)
+        assert (a.length[cone] == a.width[cone]).all() and (a.length[cone] >= 0.35).all()
+        assert (
+            (a.length[(a.cls == OBSTACLE) & ~cone] >= 1.8) & (a.width[(a.cls == OBSTACLE) & ~cone] == 0.4)
+        ).all()
+        static = (a.cls == CYCLIST) | (a.cls == OBSTACLE)
+        assert not np.abs(a.vel[static]).any() and a.valid[static].all()
         assert scn.ego.length == pytest.approx(4.084) and scn.ego.width == pytest.approx(1.85)
 
 
@@ -69,12 +78,50 @@ def test_ego_dynamics_within_limits(scenarios):
         accel = np.diff(speed) / scn.dt
         assert accel.max() <= CFG.ego_accel + 1e-6 and accel.min() >= -CFG.ego_max_decel - 1e-6
         yaw_rate = np.diff(np.unwrap(e.yaw)) / scn.dt
-        assert np.abs(speed[:-1] * yaw_rate).max() < 3.5, scn.scenario_id  # lateral acceleration
-        assert speed.max() <= CFG.ego_speed_max + 0.1
+        # lateral acceleration: the speed envelope's bound, plus what path smoothing adds
+        assert np.abs(speed[:-1] * yaw_rate).max() < 1.3 * CFG.lat_accel, scn.scenario_id
+        top = max(hi for _, hi in STYLES[scn.meta["style"]].speed_limits)
+        assert speed.max() <= CFG.ego_speed_factor_max * top + 0.1
         # velocity agrees with the motion of the box centre (yaw is the smoothed path heading)
         moved = np.diff(e.xy, axis=0) / scn.dt
         err = np.linalg.norm(moved - (e.vel[:-1] + e.vel[1:]) / 2, axis=1)
         assert (err < 0.1 * speed[:-1] + 0.3).all()
+
+
+def test_ego_speeds_cover_the_real_scenes(scenarios):
+    """The key-frame speeds of 20 drives span those of the two real nuScenes scenes (ego speed
+    p50 5.1, p90 8.5 m/s at their key frames, top speed 9.8 m/s; docs/benchmarks.md): a median
+    of urban driving, a p90 at least 7.5 m/s, the real top speed reached, some stops (the real
+    scenes crawl at 1.6 m/s but never stop; nuScenes has many waits at junctions)."""
+    speed = np.concatenate([np.linalg.norm(s.ego.vel[15:171:5], axis=1) for s in scenarios])
+    assert 4.0 <= np.median(speed) <= 7.0
+    assert np.percentile(speed, 90) >= 7.5 and speed.max() >= 9.8
+    assert 0.02 <= np.mean(speed < 0.5) <= 0.3
+
+
+def test_ego_slows_for_junction_turns(scenarios):
+    """On the middle third of each junction turn (a connector of >= 45 deg) the ego is no faster
+    than the lateral-acceleration bound sqrt(lat_accel * R), R = connector length / its heading
+    change (a right turn of R = 11.9 m at 1.5 m/s^2: 4.22 m/s), with 10 % for the path smoothing
+    and the IDM's lag."""
+    turns = 0
+    for scn in scenarios:
+        e, m = scn.ego, scn.map
+        speed = np.linalg.norm(e.vel, axis=1)
+        for lane in scn.route.lanes:
+            p = m.lanes[lane]
+            h = np.unwrap(np.arctan2(np.diff(p[:, 1]), np.diff(p[:, 0])))
+            length, turn = arc_length(p)[-1], abs(h[-1] - h[0])
+            if not m.lane_is_connector[lane] or turn < np.pi / 4:
+                continue
+            d, s = np.array([point_to_polyline(x, p) for x in e.xy]).T
+            mid = (d < 0.3) & (s > length / 3) & (s < 2 * length / 3)
+            if mid.sum() < 2:  # the drive ended before (or started after) this turn
+                continue
+            bound = np.sqrt(CFG.lat_accel * length / turn)
+            assert speed[mid].max() <= 1.1 * bound, (scn.scenario_id, lane, speed[mid].max(), bound)
+            turns += 1
+    assert turns >= 10
 
 
 def test_ego_keeps_moving_and_follows_its_route(scenarios):
@@ -113,9 +160,11 @@ def test_agents_touching_the_ego_are_removed():
     """A reckless ego (weak brakes, short gaps) does run into traffic; the generator then drops
     those agents and re-simulates, so the output still has no ego collision."""
     reckless = TrafficConfig(ego_max_decel=0.5, min_gap=0.5, headway=0.3, max_resim=1, num_vehicles=60)
-    scn = generate_scenario(1, TownStyle.default(), reckless)
+    scn = generate_scenario(4, TownStyle.default(), reckless)
     assert scn.meta["resims"] == 1
-    assert scn.agents.num_agents < reckless.num_vehicles + reckless.num_parked + reckless.num_pedestrians
+    street_objects = sum(i.startswith("street_object_") for i in scn.agents.ids)  # off the road
+    moving_and_parked = reckless.num_vehicles + reckless.num_parked + reckless.num_pedestrians
+    assert scn.agents.num_agents - street_objects < moving_and_parked
     e, a = scn.ego, scn.agents
     ce = box_corners(e.xy, e.yaw, e.length, e.width)
     ca = box_corners(a.xy, a.yaw, a.length[:, None], a.width[:, None])

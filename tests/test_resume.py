@@ -79,9 +79,10 @@ def test_kill_and_resume_equals_uninterrupted(data_root, tmp_path):
     assert a["state_dict"].keys() == b["state_dict"].keys()
     for k, v in a["state_dict"].items():
         assert torch.allclose(v, b["state_dict"][k], rtol=1e-5, atol=1e-6), k
-    keys = ("val/loss", "val/all/l2_stp3_avg", "val/all/col_box_avg", "val/const_vel/turning/l2_stp3_avg")
+    keys = ("val/loss", "val/all/l2_stp3_avg", "val/all/col_box_avg", "val/const_vel/all/l2_stp3_avg")
+    keys += ("val/const_vel/turning/l2_stp3_avg",)  # NaN in both where the val batch does not turn
     for key in keys:
-        assert resumed[key] == pytest.approx(straight[key], rel=1e-5, abs=1e-6), key
+        assert resumed[key] == pytest.approx(straight[key], rel=1e-5, abs=1e-6, nan_ok=True), key
     # metrics.csv: both epochs, each row once, as the uninterrupted run logged them
     history = _history(run_dir)
     assert {e for e, _, _ in history if e} == {"0", "1"}
