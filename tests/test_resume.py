@@ -6,7 +6,6 @@ checkpoint leaves no stale best; a resume path that is no checkpoint is a one-li
 from __future__ import annotations
 
 import csv
-import math
 import pickle
 from pathlib import Path
 
@@ -46,20 +45,14 @@ def _last(run_dir: Path) -> dict:
 
 
 def _history(run_dir: Path) -> list[tuple]:
-    """metrics.csv as (epoch, step, logged keys, rounded values; NaN, an empty subset, as the text)
-    per row, timing columns left out."""
+    """metrics.csv as (epoch, step, logged keys, values to 3 decimals) per row, timing columns
+    left out; a value as text, so that a NaN (nothing counted) equals a NaN."""
     rows = list(csv.DictReader((run_dir / "csv" / "metrics.csv").open()))
     return [
         (
             r["epoch"],
             r["step"],
-            tuple(
-                sorted(
-                    (k, round(float(v), 3) if math.isfinite(float(v)) else v)
-                    for k, v in r.items()
-                    if v and k != TIMING
-                )
-            ),
+            tuple(sorted((k, f"{float(v):.3f}") for k, v in r.items() if v and k != TIMING)),
         )
         for r in rows
     ]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from fake_storage import fake_sample
+from fake_storage import fake_exits, fake_sample
 
 from ntt.data.splits import SplitPlan
 from ntt.data.stats import lane_spacing, split_stats, stats_markdown, stats_rows
@@ -13,24 +13,25 @@ from ntt.scenario.sources import ScenarioJob
 from ntt.vocabulary import CENTERLINE, DIVIDER
 
 # four samples: (turning, command, agents A, map elements M, ego speed, yaw rate, speeds over the
-# last two half-seconds of history, nav_error)
+# last two half-seconds of history, nav_error, exits X)
 HAND = [
-    (True, 0, 0, 5, 0.2, 0.0, (0.5, 0.25), (-1.0, 2.0, 0.5)),
-    (False, 1, 1, 5, 2.0, 0.5, (2.0, 2.0), (1.0, -2.0, 0.5)),
-    (False, 2, 2, 5, 3.0, -0.1, (2.0, 3.0), (-3.0, 0.0, 0.1)),
-    (True, 2, 3, 1, 4.0, 0.0, (5.0, 4.0), (3.0, 4.0, 0.1)),
+    (True, 0, 0, 5, 0.2, 0.0, (0.5, 0.25), (-1.0, 2.0, 0.5), 0),
+    (False, 1, 1, 5, 2.0, 0.5, (2.0, 2.0), (1.0, -2.0, 0.5), 2),
+    (False, 2, 2, 5, 3.0, -0.1, (2.0, 3.0), (-3.0, 0.0, 0.1), 0),
+    (True, 2, 3, 1, 4.0, 0.0, (5.0, 4.0), (3.0, 4.0, 0.1), 3),
 ]
 
 
 def hand_runner(job: ScenarioJob, sample_cfg: object) -> list[dict]:
     rng = np.random.default_rng(job.index)
     out = []
-    for k, (turning, command, a, m, speed, yaw_rate, (v1, v2), nav_error) in enumerate(
+    for k, (turning, command, a, m, speed, yaw_rate, (v1, v2), nav_error, exits) in enumerate(
         HAND[2 * job.index : 2 * job.index + 2]
     ):
         s = fake_sample(rng, m, a, (job.index, k))
         x = -0.5 * np.array([v1 + v2 + 1.0, v1 + v2, v2, 0.0])  # t0 - 1.5 s (any speed), -1 s, -0.5 s, t0
         s.update(
+            **fake_exits(rng, exits),
             turning=np.array(turning),
             command=np.array(command, dtype=np.int64),
             ego_status=np.array([speed, 0.0, yaw_rate], dtype=np.float32),
@@ -54,6 +55,7 @@ def test_split_stats_by_hand(hand_split):
     st = split_stats(hand_split)
     assert st["split"] == "val" and st["scenarios"] == 2 and st["samples"] == 4
     assert st["turning_fraction"] == 0.5
+    assert st["decision_fraction"] == 0.5 and st["exits_per_decision_sample"] == 2.5  # exits 2 and 3
     assert st["commands"] == {"right": 1, "left": 1, "straight": 2}
     # agents 0, 1, 2, 3: p50 = 1.5, p95 = 0 + 0.95 * 3 (linear interpolation)
     assert st["agents_per_sample"] == pytest.approx({"mean": 1.5, "p50": 1.5, "p95": 2.85})
@@ -79,6 +81,7 @@ def test_stats_table_and_markdown(hand_split):
     assert header == ["statistic", "val", "test"]
     by_label = {r[0]: r[1:] for r in rows}
     assert by_label["turning fraction (LEAK: GT future)"] == ["0.500", "-"]
+    assert by_label["decision fraction"][0] == "0.500" and by_label["exits / decision sample"][0] == "2.500"
     assert by_label["command straight (LEAK: GT future)"] == ["2", "2"]
     md = stats_markdown([st])
     assert md.splitlines()[0] == "| statistic | val |"

@@ -1,13 +1,14 @@
 """Statistics of a built split, read straight from its shards (numpy only, no per-sample loop).
 
 Per split: scenarios, samples, the fraction of turning samples and the command histogram
-(**both LEAK: from the ground-truth future**; here they only describe the data), agents and map
-elements per sample (mean / p50 / p95) and agents per sample of each class (mean), the ego's
-motion at the key frames (from the ego status and the ego history: speed mean / p50 / p90 / p95
-/ max and the share of stopped samples, below :data:`STOPPED_SPEED`; acceleration over the last
-second of history; lateral acceleration speed x yaw rate), the lane spacing at the ego (see
-:func:`lane_spacing`) and the navigation-path error applied (mean |lateral bias|,
-|longitudinal shift|, RMS jitter, m).
+(**both LEAK: from the ground-truth future**; here they only describe the data), the fraction of
+decision samples (from the route, the lane graph and the ego's past) and their mean number of
+exits, agents and map elements per sample (mean / p50 / p95) and agents per sample of each class
+(mean), the ego's motion at the key frames (from the ego status and the ego history: speed mean /
+p50 / p90 / p95 / max and the share of stopped samples, below :data:`STOPPED_SPEED`;
+acceleration over the last second of history; lateral acceleration speed x yaw rate), the lane
+spacing at the ego (see :func:`lane_spacing`) and the navigation-path error applied (mean
+|lateral bias|, |longitudinal shift|, RMS jitter, m).
 """
 
 from __future__ import annotations
@@ -62,6 +63,8 @@ def split_stats(split_dir: str | Path, verify: bool = True) -> dict:
         "scenarios": manifest["num_scenarios"],
         "samples": manifest["num_samples"],
         "turning_fraction": _mean(column("turning")),
+        "decision_fraction": _mean(column("decision")),
+        "exits_per_decision_sample": _mean(counts("exit")[column("decision").astype(bool)]),
         "commands": {name: int(np.sum(command == c)) for c, name in enumerate(COMMANDS)},
         "agents_per_sample": _summary(n_agents, COUNT_KEYS),
         "agents_per_class": {
@@ -145,6 +148,8 @@ def stats_rows(stats: Sequence[dict]) -> tuple[list[str], list[list[str]]]:
         ("scenarios", lambda s: s["scenarios"]),
         ("samples", lambda s: s["samples"]),
         ("turning fraction (LEAK: GT future)", lambda s: s["turning_fraction"]),
+        ("decision fraction", lambda s: s["decision_fraction"]),
+        ("exits / decision sample", lambda s: s["exits_per_decision_sample"]),
         *[(f"command {n} (LEAK: GT future)", lambda s, n=n: s["commands"][n]) for n in COMMANDS],
         *[(f"agents / sample {k}", lambda s, k=k: s["agents_per_sample"][k]) for k in COUNT_KEYS],
         *[(f"{n}s / sample mean", lambda s, n=n: s["agents_per_class"][n]) for n in AGENT_CLASSES],
