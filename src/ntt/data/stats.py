@@ -5,10 +5,10 @@ Per split: scenarios, samples, the fraction of turning samples and the command h
 decision samples (from the route, the lane graph and the ego's past) and their mean number of
 exits, agents and map elements per sample (mean / p50 / p95) and agents per sample of each class
 (mean), the ego's motion at the key frames (from the ego status and the ego history: speed mean /
-p50 / p90 / p95 / max and the share of stopped samples, below :data:`STOPPED_SPEED`; acceleration
-over the last second of history; lateral acceleration speed x yaw rate), the lane spacing at the
-ego (see :func:`lane_spacing`) and the navigation-path error applied (mean |lateral bias|,
-|longitudinal shift|, RMS jitter, m).
+p50 / p90 / p95 / max and the share of stopped samples, below :data:`STOPPED_SPEED`;
+acceleration over the last second of history; lateral acceleration speed x yaw rate), the lane
+spacing at the ego (see :func:`lane_spacing`) and the navigation-path error applied (mean
+|lateral bias|, |longitudinal shift|, RMS jitter, m).
 """
 
 from __future__ import annotations
