@@ -55,18 +55,19 @@ class TargetLoss(LossTerm):
         cand, mask = outputs["target_candidates"], outputs["target_mask"]
         logits = outputs["target_logits"].masked_fill(~mask, torch.finfo(outputs["target_logits"].dtype).min)
         end = batch["ego_future"][:, -1, :2]
-        label = nearest_candidate(cand, mask, end)
         log_p = logits.log_softmax(dim=-1)
-        per_sample = -log_p.gather(1, label[:, None]).squeeze(1)
-        if self.mode == "soft":
+        if self.mode == "soft":  # no one-hot label: every candidate weighted by its distance
             d2 = ((cand - end[:, None].to(cand)) ** 2).sum(-1)  # (B, N_t) m^2
             q = (-d2 / (2 * self.sigma**2)).masked_fill(~mask, torch.finfo(d2.dtype).min).softmax(dim=-1)
             per_sample = -(q * log_p.masked_fill(~mask, 0.0)).sum(dim=-1)
-        elif self.mode == "bce":
-            negative = mask.clone()
-            negative[torch.arange(len(label), device=label.device), label] = False
-            log_not_p = torch.log1p(-log_p.exp().clamp(max=1.0 - self.eps))
-            per_sample = per_sample - torch.where(negative, log_not_p, 0.0).sum(dim=-1)
+        else:
+            label = nearest_candidate(cand, mask, end)
+            per_sample = -log_p.gather(1, label[:, None]).squeeze(1)
+            if self.mode == "bce":
+                negative = mask.clone()
+                negative[torch.arange(len(label), device=label.device), label] = False
+                log_not_p = torch.log1p(-log_p.exp().clamp(max=1.0 - self.eps))
+                per_sample = per_sample - torch.where(negative, log_not_p, 0.0).sum(dim=-1)
         valid = batch["ego_future_mask"][:, -1] & mask.any(dim=-1)
         loss = torch.where(valid, per_sample, 0.0).sum() / valid.sum().clamp_min(1)
         return {self.name: self.weight * loss}
