@@ -17,7 +17,7 @@ ckpt_path: ???                  # the checkpoint to evaluate (required)
 name: eval                      # names the run directory (with the seed)
 seed: 0                         # seed_everything before evaluation
 run_name: ${name}_seed${seed}   # run directory name (deterministic)
-split: test                     # the split to evaluate: test or val
+split: test                     # the split to evaluate: test, val, or train (underfitting vs poor generalisation)
 planner: null                   # null: the checkpoint's planner; a conf/model/planner name swaps it in (e.g. const_vel)
 allow_untrained_planner: false  # true: run a learnt planner the checkpoint did not train (perception checkpoint,
                                 # or planner=<other learnt planner>); false: refuse it (rule-based ones always run)

@@ -10,8 +10,7 @@ from ntt.frames import BEV_X_RANGE, BEV_Y_RANGE
 from ntt.model.agent_decoder import AgentDecoder
 from ntt.model.bev_attention import DeformableAttention, bev_cross_attention, bev_grid
 from ntt.model.encoder import BEVRasterEncoder
-from ntt.model.encoder.bev_raster import token_centres
-from ntt.model.layers import BEVBox
+from ntt.model.layers import BEVBox, token_centres
 from ntt.model.map_decoder import MapDecoder
 
 

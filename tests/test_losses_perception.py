@@ -11,9 +11,10 @@ from torch.nn import functional as F
 
 from ntt.losses.agent_loss import AgentDetectionLoss
 from ntt.losses.focal import focal_class_cost, softmax_focal_loss
-from ntt.losses.map_loss import MapDetectionLoss, point_orders
+from ntt.losses.map_loss import MapDetectionLoss
 from ntt.losses.matching import AGENT_MATCH_KEY, AgentMatcher, batched_assignment
 from ntt.losses.motion_loss import MotionLoss, min_fde_mode
+from ntt.losses.point_orders import point_orders
 
 BIG = 20.0  # a logit that makes a class (almost) certain
 

@@ -144,6 +144,10 @@ def test_e2e_from_perception_then_eval_reproduces_the_metrics(data_root, percept
     assert json.loads((log_dir / "eval" / "metrics.json").read_text())["model"]["all/n"] > 0
     ecfg.split = "test"
     assert "test/all/map_map" in evaluate(ecfg)
+    ecfg.split = "train"  # the training samples, in stored order: underfitting vs poor generalisation
+    seen = evaluate(ecfg)
+    assert seen["train/all/n"] == cfg.data.batch_size  # limit_batches=1
+    assert seen["train/all/l2_stp3_avg"] != out["val/all/l2_stp3_avg"]
 
 
 def _grads(module: NTTLitModule, batch) -> dict[str, bool]:

@@ -22,7 +22,8 @@ trainer:                        # lightning Trainer arguments (conf/trainer)
   max_epochs: 3                   # stage-1 epochs (perception gets the rest of its training in stage 2)
   log_every_n_steps: 10           # logging interval (optimizer steps)
 optim:                          # AdamW + warm-up + cosine (OptimConfig)
-  lr: 1.0e-3                      # 10x the paper's 1e-4 (which is for 60 epochs): a short run needs bigger steps
+  lr: 3.0e-3                      # 30x the paper's 1e-4 (which is for 60 epochs): a short run needs bigger steps (val map
+                                  # mAP 0.11 vs 0.07 at 1e-3 after 6 epochs: docs/benchmarks.md); stage 2 sets its own
   warmup_steps: 25                # linear warm-up over the first ~0.4 epoch (VAD: 500 of a much longer run)
 callbacks:                      # callbacks (conf/callbacks/default.yaml)
   bev_pictures:                 # BEV pictures of validation samples

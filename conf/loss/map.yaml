@@ -7,3 +7,6 @@ map_detection:                  # term name
   gamma: 2.0                    # focal gamma
   alpha: 0.25                   # focal alpha of the matching cost
   no_object_weight: 1.0         # focal weight of the no-object class
+  proposal_heat_weight: 1.0     # heatmap sub-term of the dense proposals (map_prop_heat; with model.map_decoder.proposals)
+  proposal_pts_weight: 5.0      # point sub-term of the dense proposals (map_prop_pts; normalized L1, as pts_weight)
+  proposal_sigma: 2.0           # Gaussian radius (m) of the proposal heatmap targets around each element's anchor

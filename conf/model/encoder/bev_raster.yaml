@@ -10,5 +10,6 @@ stem_stride: 2                  # stride of the 3x3 stem convolution
 pos_scale: 1.0                  # sine positional encoding: highest frequency 1 / pos_scale rad per meter
 x_range: [-30.0, 30.0]          # BEV range covered by the raster, longitudinal (m, ego frame)
 y_range: [-15.0, 15.0]          # BEV range covered by the raster, lateral (m, ego frame)
-map_stride: null                # stride of bev_map, the map deformable attention samples (null: the tokens' 8; 4: one FPN level finer)
+map_stride: 4                   # stride of bev_map (2 m cells), which the decoders sample and the proposals are dense on
+                                # (null: the tokens' 8; with proposals val map mAP 0.34 at 4 vs 0.18 at 8: docs/benchmarks.md)
 channels_last: true             # NHWC memory layout for the CNN (same function; ~1.2x faster on CPU)

@@ -38,7 +38,7 @@ from ntt.lit.logging import append_results
 from ntt.metrics.suite import EvalSuite
 
 log = logging.getLogger(__name__)
-SPLITS = ("val", "test")
+SPLITS = ("train", "val", "test")  # train: to tell underfitting from poor generalisation
 MAIN = [*horizon_columns("l2_stp3", "L2", "m"), *horizon_columns("col_box", "col box", "%")]
 MAIN += [
     Column("col_vad_avg", "col vad avg (%)"),
@@ -76,8 +76,7 @@ def evaluate(cfg: DictConfig) -> dict[str, float]:
     )
     datamodule = hydra.utils.instantiate(run_cfg.data)
     datamodule.prepare_data()
-    datamodule.setup("test" if cfg.split == "test" else "validate")
-    loader = datamodule.test_dataloader() if cfg.split == "test" else datamodule.val_dataloader()
+    loader = datamodule.eval_dataloader(cfg.split)
     if cfg.limit_batches is not None:
         loader = list(itertools.islice(loader, int(cfg.limit_batches)))
     perturbation = NavPerturbation(**OmegaConf.to_container(cfg.perturbation))

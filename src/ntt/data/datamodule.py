@@ -139,6 +139,15 @@ class NTTDataModule(pl.LightningDataModule):
     def predict_dataloader(self) -> DataLoader:
         return self._loader("test", shuffle=False)
 
+    def eval_dataloader(self, split: str) -> DataLoader:
+        """Any split in its stored order, set up on demand (evaluation: the train split too, to tell
+        a model that underfits from one that does not generalise)."""
+        if split not in SPLITS:
+            raise ValueError(f"unknown split {split!r}; expected one of {SPLITS}")
+        if split not in self.datasets:
+            self.datasets[split] = ShardDataset(self.split_dir(split), verify=self.verify)
+        return self._loader(split, shuffle=False)
+
     def on_after_batch_transfer(self, batch: dict, dataloader_idx: int) -> dict:
         """The loaders ship the raster as uint8 (4x less to move between processes and to the
         device); here, on the device, it becomes float32 in [0, 1] as the batch contract says."""

@@ -4,7 +4,9 @@ Sub-terms (each times its weight; defaults follow VAD: cls 2.0, box 0.25):
 ``agent_cls``  softmax focal loss over all queries (unmatched -> no-object) / #matched;
 ``agent_box``  L1 of (x, y, length, width) in meters and (sin yaw, cos yaw), summed over the 6
                components, mean over matched queries (sin / cos make yaw errors wrap-free);
-``agent_vel``  L1 of (vx, vy) in m/s, summed, mean over matched queries.
+``agent_vel``  L1 of (vx, vy) in m/s, summed, mean over matched queries;
+with a two-stage decoder (``agent_heatmap`` in the outputs) also its dense proposals'
+``agent_prop_heat`` and ``agent_prop_ctr`` (:func:`ntt.losses.proposal_loss.agent_proposal_loss`).
 """
 
 from __future__ import annotations
@@ -12,9 +14,12 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
+from ntt.frames import BEV_X_RANGE, BEV_Y_RANGE
 from ntt.losses.base import LossTerm
 from ntt.losses.focal import no_object_weights, softmax_focal_loss
 from ntt.losses.matching import AgentMatcher, agent_assignment, class_targets, gather_matched
+from ntt.losses.proposal_loss import agent_proposal_loss
+from ntt.model.layers import BEVBox
 from ntt.vocabulary import AGENT_CLASSES
 
 
@@ -31,6 +36,9 @@ class AgentDetectionLoss(LossTerm):
         cls_weight, box_weight, vel_weight: sub-term weights.
         gamma: focal gamma; no_object_weight: focal weight of the no-object class.
         matcher: the agent matching cost (shared with :class:`MotionLoss`; default AgentMatcher()).
+        proposal_heat_weight, proposal_ctr_weight: weights of the dense proposal sub-terms.
+        proposal_sigma: Gaussian radius (m) of the proposal heatmap targets around each centre.
+        x_range, y_range: the BEV range normalizing the proposal centres.
     """
 
     name = "agent"
@@ -44,11 +52,18 @@ class AgentDetectionLoss(LossTerm):
         gamma: float = 2.0,
         no_object_weight: float = 1.0,
         matcher: AgentMatcher | None = None,
+        proposal_heat_weight: float = 1.0,
+        proposal_ctr_weight: float = 5.0,
+        proposal_sigma: float = 1.0,
+        x_range: tuple[float, float] = BEV_X_RANGE,
+        y_range: tuple[float, float] = BEV_Y_RANGE,
     ):
         super().__init__()
         self.num_classes, self.gamma, self.no_object_weight = num_classes, gamma, no_object_weight
         self.cls_weight, self.box_weight, self.vel_weight = cls_weight, box_weight, vel_weight
         self.matcher = matcher or AgentMatcher()
+        self.proposal_heat_weight, self.proposal_ctr_weight = proposal_heat_weight, proposal_ctr_weight
+        self.proposal_sigma, self.bev_box = proposal_sigma, BEVBox(tuple(x_range), tuple(y_range))
 
     def forward(self, outputs: dict[str, Tensor], batch: dict[str, Tensor]) -> dict[str, Tensor]:
         logits = outputs["agent_logits"]
@@ -71,6 +86,10 @@ class AgentDetectionLoss(LossTerm):
                 aux.append(self.layer_loss(logits, box, vel, layer_assign, batch))
             for i, name in enumerate(("agent_cls_aux", "agent_box_aux", "agent_vel_aux")):
                 terms[name] = sum(a[i] for a in aux)
+        if "agent_heatmap" in outputs:  # two-stage decoder: its dense proposals
+            heat, ctr = agent_proposal_loss(outputs, batch, self.proposal_sigma, self.bev_box)
+            terms["agent_prop_heat"] = self.proposal_heat_weight * heat
+            terms["agent_prop_ctr"] = self.proposal_ctr_weight * ctr
         return terms
 
     def layer_loss(

@@ -1,12 +1,8 @@
 """L_map: MapTR-style vectorized map detection loss (Hungarian matching, point-order equivariant).
 
 Points are compared **normalized by the BEV range** (x / 60 m, y / 30 m after shifting to
-[0, 1], MapTR's convention), as the mean absolute difference over the P points and 2 coordinates.
-A GT element is equivalent under a class-dependent set of point orders:
-
-``"line"``     the two directions (dividers, boundaries; by default also centerlines);
-``"polygon"``  both directions x all P cyclic shifts (crossings: an unclosed ring of P points);
-``"directed"`` only its own order (e.g. to make centerlines carry the driving direction).
+[0, 1], MapTR's convention), as the mean absolute difference over the P points and 2 coordinates,
+each GT element in the best of its class's equivalent point orders (:mod:`ntt.losses.point_orders`).
 
 The matching cost of (query, GT) is ``cls_weight * focal_class_cost + pts_weight * min over orders
 of the point L1``; the point loss uses the order of that minimum. Classification is a softmax
@@ -16,7 +12,6 @@ Defaults follow MapTR (cls 2.0, pts 5.0).
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Sequence
 
 import torch
@@ -26,33 +21,15 @@ from ntt.frames import BEV_X_RANGE, BEV_Y_RANGE
 from ntt.losses.base import LossTerm
 from ntt.losses.focal import focal_class_cost, no_object_weights, softmax_focal_loss
 from ntt.losses.matching import batched_assignment, class_targets
+from ntt.losses.point_orders import kind_groups, min_order_l1, point_orders
+from ntt.losses.proposal_loss import map_proposal_loss
 from ntt.model.layers import BEVBox
 from ntt.vocabulary import MAP_CLASSES
 
-ORDER_KINDS = ("line", "polygon", "directed")
-
-
-@functools.cache
-def point_orders(kind: str, num_points: int) -> Tensor:
-    """The distinct equivalent point orders (S, P) int64 of one element kind: S = 1 (directed),
-    2 (line) or 2 P (polygon), the identity first (built once per kind and P; read-only)."""
-    if kind not in ORDER_KINDS:
-        raise ValueError(f"unknown point-order kind {kind!r}, expected one of {ORDER_KINDS}")
-    idx = torch.arange(num_points)
-    if kind == "polygon":
-        shifts = [torch.roll(idx, -s) for s in range(num_points)]
-        return torch.stack(shifts + [s.flip(0) for s in shifts])
-    return torch.stack([idx, idx.flip(0)] if kind == "line" else [idx])
-
-
-def min_order_l1(pred: Tensor, gt: Tensor, orders: Tensor) -> Tensor:
-    """Mean point L1 (K, Q) of predictions (K, Q, P, 2) against GT (K, P, 2), each GT taken in
-    the best of its equivalent orders (S, P)."""
-    return (pred.unsqueeze(2) - gt[:, None, orders]).abs().mean(dim=(-1, -2)).amin(dim=-1)
-
 
 class MapDetectionLoss(LossTerm):
-    """Map detection loss -> {"map_cls", "map_pts"}.
+    """Map detection loss -> {"map_cls", "map_pts"} (+ ``*_aux`` with deep supervision, ``map_prop_*``
+    with proposals).
 
     Args:
         num_classes: map classes C (the logits have C + 1, last = no-object).
@@ -60,6 +37,10 @@ class MapDetectionLoss(LossTerm):
         cls_weight, pts_weight: weights of the sub-terms (also of the matching cost terms).
         gamma: focal gamma; alpha: focal alpha of the matching cost.
         no_object_weight: focal-loss weight of the no-object class.
+        proposal_heat_weight, proposal_pts_weight: weights of the dense proposal sub-terms
+            ``map_prop_heat`` / ``map_prop_pts`` (:mod:`ntt.losses.proposal_loss`), computed when
+            the decoder outputs proposals (``map_heatmap``).
+        proposal_sigma: Gaussian radius (m) of the proposal heatmap targets.
         x_range, y_range: the BEV range used to normalize points.
     """
 
@@ -74,6 +55,9 @@ class MapDetectionLoss(LossTerm):
         gamma: float = 2.0,
         alpha: float = 0.25,
         no_object_weight: float = 1.0,
+        proposal_heat_weight: float = 1.0,
+        proposal_pts_weight: float = 5.0,
+        proposal_sigma: float = 2.0,
         x_range: tuple[float, float] = BEV_X_RANGE,
         y_range: tuple[float, float] = BEV_Y_RANGE,
     ):
@@ -87,19 +71,13 @@ class MapDetectionLoss(LossTerm):
         self.num_classes, self.class_orders = num_classes, tuple(class_orders)
         self.cls_weight, self.pts_weight, self.gamma, self.alpha = cls_weight, pts_weight, gamma, alpha
         self.no_object_weight = no_object_weight
+        self.proposal_heat_weight, self.proposal_pts_weight = proposal_heat_weight, proposal_pts_weight
+        self.proposal_sigma = proposal_sigma
         self.bev_box = BEVBox(tuple(x_range), tuple(y_range))
 
     def kind_groups(self, gt_class: Tensor, where: Tensor, num_points: int) -> list[tuple[Tensor, Tensor]]:
-        """[(orders (S, P), indices (K, gt_class.dim()) of the entries of ``where`` whose class
-        has that order kind)] for each kind the classes use: an element's cost depends on its kind
-        (classes outside [0, C) must not be in ``where``)."""
-        kinds = list(dict.fromkeys(self.class_orders))
-        kind_of_class = torch.tensor([kinds.index(k) for k in self.class_orders], device=gt_class.device)
-        kind = kind_of_class[gt_class.clamp(0, self.num_classes - 1)]
-        return [
-            (point_orders(k, num_points).to(gt_class.device), (where & (kind == i)).nonzero())
-            for i, k in enumerate(kinds)
-        ]
+        """:func:`ntt.losses.point_orders.kind_groups` with this loss's class orders."""
+        return kind_groups(self.class_orders, gt_class, where, num_points)
 
     def forward(self, outputs: dict[str, Tensor], batch: dict[str, Tensor]) -> dict[str, Tensor]:
         cls_loss, pts_loss = self.layer_loss(outputs["map_logits"], outputs["map_points"], batch)
@@ -113,6 +91,12 @@ class MapDetectionLoss(LossTerm):
             ]
             terms["map_cls_aux"] = self.cls_weight * sum(c for c, _ in aux)
             terms["map_pts_aux"] = self.pts_weight * sum(p for _, p in aux)
+        if "map_heatmap" in outputs:  # two-stage decoder: its dense proposals
+            heat, pts = map_proposal_loss(
+                outputs, batch, self.class_orders, self.proposal_sigma, self.bev_box
+            )
+            terms["map_prop_heat"] = self.proposal_heat_weight * heat
+            terms["map_prop_pts"] = self.proposal_pts_weight * pts
         return terms
 
     def layer_loss(self, logits: Tensor, points: Tensor, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor]:

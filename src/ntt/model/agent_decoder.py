@@ -29,8 +29,10 @@ from ntt.model.layers import (
     CrossAttention,
     FeedForward,
     SelfAttention,
+    inverse_sigmoid,
     sine_embedding,
 )
+from ntt.model.proposals import CentreProposalHead, select_proposals
 from ntt.vocabulary import AGENT_CLASSES
 
 BOX_PARAMS = 8  # dx, dy (logit space), length, width (pre-softplus), sin, cos, vx, vy
@@ -92,6 +94,13 @@ class AgentDecoder(nn.Module):
         aux_outputs: also return every earlier layer's ``agent_aux_logits`` (B, L - 1, Q, C + 1),
             ``agent_aux_box`` (B, L - 1, Q, 5), ``agent_aux_vel`` (B, L - 1, Q, 2) for deep
             supervision (needs ``iterative_refine``).
+        proposals: two-stage queries: a dense head on ``bev_map`` proposes agent centres
+            (:mod:`ntt.model.proposals`; outputs ``agent_heatmap``, ``agent_proposal_centre``) and
+            the best Q - ``learnt_queries`` become queries' reference centres (plus an embedding of
+            their class); false: learnt reference centres for all Q.
+        learnt_queries: with proposals, the queries that keep learnt reference centres, for agents
+            closer together than the proposal grid tells apart (cones, parked bicycles ~0.7 m apart
+            against 2 m cells and a 3 x 3 suppression).
         num_modes: N_a motion modes (6).
         future_steps: motion steps (6, 0.5 s apart).
         pos_scale: ``scale`` (m) of the sine encoding of positions.
@@ -112,6 +121,8 @@ class AgentDecoder(nn.Module):
         num_sample_points: int = 4,
         iterative_refine: bool = True,
         aux_outputs: bool = True,
+        proposals: bool = False,
+        learnt_queries: int = 0,
         num_modes: int = 6,
         future_steps: int = FUTURE_FRAMES,
         pos_scale: float = 1.0,
@@ -128,8 +139,17 @@ class AgentDecoder(nn.Module):
         self.num_modes, self.future_steps, self.pos_scale = num_modes, future_steps, pos_scale
         self.bev_box = BEVBox(tuple(x_range), tuple(y_range))
         self.query_embed = nn.Embedding(num_queries, dim)
-        self.ref_embed = nn.Embedding(num_queries, 2)  # reference centres, logit space
-        nn.init.uniform_(self.ref_embed.weight, -2.0, 2.0)
+        if proposals and not 0 <= learnt_queries < num_queries:
+            raise ValueError(f"learnt_queries {learnt_queries} must be in [0, num_queries {num_queries})")
+        self.num_learnt = learnt_queries if proposals else num_queries
+        self.ref_embed, self.proposal_head, self.proposal_class = None, None, None
+        if proposals:
+            box = (tuple(x_range), tuple(y_range))
+            self.proposal_head = CentreProposalHead(dim, num_classes, 1, *box)
+            self.proposal_class = nn.Embedding(num_classes, dim)
+        if self.num_learnt:
+            self.ref_embed = nn.Embedding(self.num_learnt, 2)  # reference centres, logit space
+            nn.init.uniform_(self.ref_embed.weight, -2.0, 2.0)
         self.pos_proj = MLP(dim, dim, dim, 2)
         self.layers = nn.ModuleList(
             DetectionLayer(dim, num_heads, ffn_dim, dropout, cross_attention, num_sample_points)
@@ -144,6 +164,21 @@ class AgentDecoder(nn.Module):
         self.traj_head = MLP(dim, dim, future_steps * 2, 2)
         self.score_head = MLP(dim, dim, 1, 2)
 
+    def _initial(self, scene: dict[str, Tensor], b: int) -> tuple[Tensor, Tensor, dict[str, Tensor]]:
+        """(content queries (B, Q, D), reference centre logits (B, Q, 2), the dense proposal outputs):
+        the selected proposals' centres (detached) first, then the learnt references."""
+        x = self.query_embed.weight.unsqueeze(0).expand(b, -1, -1)
+        learnt = self.ref_embed.weight.unsqueeze(0).expand(b, -1, -1) if self.num_learnt else None
+        if self.proposal_head is None:
+            return x, learnt, {}
+        heatmap, centres = self.proposal_head(scene["bev_map"])
+        k = self.num_queries - self.num_learnt
+        chosen, cls, _ = select_proposals(heatmap, centres, k)  # (B, k, 1, 2) m
+        ref = inverse_sigmoid(self.bev_box.normalize(chosen[:, :, 0]))
+        dense = {"agent_heatmap": heatmap, "agent_proposal_centre": centres}
+        content = torch.cat([x[:, :k] + self.proposal_class(cls), x[:, k:]], dim=1)
+        return content, ref if learnt is None else torch.cat([ref, learnt], dim=1), dense
+
     def _pos(self, xy: Tensor) -> Tensor:
         """Positional query (..., D) of ego-frame positions (..., 2) in meters."""
         return self.pos_proj(sine_embedding(xy, self.dim, self.pos_scale))
@@ -153,8 +188,7 @@ class AgentDecoder(nn.Module):
         if bev.shape[-1] != self.dim:
             raise ValueError(f"AgentDecoder dim {self.dim} != BEV token width {bev.shape[-1]}")
         b = bev.shape[0]
-        ref = self.ref_embed.weight.unsqueeze(0).expand(b, -1, -1)  # (B, Q, 2) logits
-        x = self.query_embed.weight.unsqueeze(0).expand(b, -1, -1)
+        x, ref, dense = self._initial(scene, b)  # (B, Q, D), (B, Q, 2) logits
         query_pos = self._pos(self.bev_box.to_meters(ref.sigmoid()))
         layers: list[tuple[Tensor, Tensor, Tensor]] = []  # per layer: features, box params, reference
         for k, layer in enumerate(self.layers):
@@ -183,6 +217,7 @@ class AgentDecoder(nn.Module):
             "agent_tokens": e_a,
             "motion_modes": centre[:, :, None, None] + offsets.cumsum(dim=3),
             "motion_scores": self.score_head(mode_feat).squeeze(-1),
+            **dense,  # agent_heatmap (B, C, h, w), agent_proposal_centre (B, C, h, w, 1, 2) with proposals
         }
         if self.aux_outputs and len(layers) > 1:
             aux = [self._boxes(p, r) for _, p, r in layers[:-1]]

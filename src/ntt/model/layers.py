@@ -147,6 +147,7 @@ class BEVBox:
     ):
         if not (x_range[0] < x_range[1] and y_range[0] < y_range[1]):
             raise ValueError(f"bad BEV range x {x_range}, y {y_range}")
+        self.x_range, self.y_range = tuple(x_range), tuple(y_range)
         self.low = torch.tensor([x_range[0], y_range[0]], dtype=torch.float32)
         self.size = torch.tensor([x_range[1] - x_range[0], y_range[1] - y_range[0]], dtype=torch.float32)
 
@@ -158,9 +159,24 @@ class BEVBox:
         """(..., 2) meters -> normalized (not clamped)."""
         return (xy - self.low.to(xy)) / self.size.to(xy)
 
+    def cell_centres(self, h: int, w: int) -> Tensor:
+        """Centres (h * w, 2) m of an h x w grid over the range, raster order (:func:`token_centres`)."""
+        return token_centres(h, w, self.x_range, self.y_range)
+
+
+def token_centres(h: int, w: int, x_range: tuple[float, float], y_range: tuple[float, float]) -> Tensor:
+    """Ego-frame centres (h * w, 2) in meters of an h x w token grid over the BEV range, raster order."""
+    (x_min, x_max), (y_min, y_max) = x_range, y_range
+    i = torch.arange(h, dtype=torch.float32)
+    j = torch.arange(w, dtype=torch.float32)
+    x = x_max - (i + 0.5) * (x_max - x_min) / h
+    y = y_max - (j + 0.5) * (y_max - y_min) / w
+    return torch.stack(torch.meshgrid(x, y, indexing="ij"), dim=-1).reshape(h * w, 2)
+
 
 __all__ = [
     "MLP",
+    "token_centres",
     "CrossAttention",
     "SelfAttention",
     "FeedForward",

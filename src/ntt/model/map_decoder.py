@@ -36,6 +36,7 @@ from ntt.model.layers import (
     inverse_sigmoid,
     sine_embedding,
 )
+from ntt.model.proposals import CentreProposalHead, select_proposals
 from ntt.vocabulary import MAP_CLASSES
 
 
@@ -86,6 +87,10 @@ class MapDecoder(nn.Module):
         num_sample_points: K samples per head of deformable attention.
         aux_outputs: also return every earlier layer's prediction (``map_aux_logits``,
             ``map_aux_points``) for deep supervision (needs ``iterative_refine``).
+        proposals: two-stage queries: a dense head on ``bev_map`` proposes elements
+            (:mod:`ntt.model.proposals`; outputs ``map_heatmap``, ``map_proposal_points``) and
+            the Q best become the queries' initial points (plus an embedding of their class);
+            false: learnt initial reference points.
         pos_scale: ``scale`` (m) of the sine encoding of reference points.
         x_range, y_range: the BEV range (m); points are a sigmoid over it.
     """
@@ -105,6 +110,7 @@ class MapDecoder(nn.Module):
         cross_attention: str = "deformable",
         num_sample_points: int = 4,
         aux_outputs: bool = True,
+        proposals: bool = False,
         pos_scale: float = 1.0,
         x_range: tuple[float, float] = BEV_X_RANGE,
         y_range: tuple[float, float] = BEV_Y_RANGE,
@@ -123,7 +129,6 @@ class MapDecoder(nn.Module):
         self.bev_box = BEVBox(tuple(x_range), tuple(y_range))
         self.instance_embed = nn.Embedding(num_queries, dim)
         self.point_embed = nn.Embedding(num_points // points_per_query, dim)
-        self.ref_init = nn.Linear(dim, 2)
         self.pos_proj = MLP(dim, dim, dim, 2)
         self.layers = nn.ModuleList(
             MapDecoderLayer(dim, num_heads, ffn_dim, dropout, cross_attention, num_sample_points)
@@ -132,15 +137,33 @@ class MapDecoder(nn.Module):
         num_heads_reg = num_layers if iterative_refine else 1
         self.reg_heads = nn.ModuleList(MLP(dim, dim, 2 * points_per_query, 2) for _ in range(num_heads_reg))
         self.cls_head = MLP(dim, dim, num_classes + 1, 2)
+        self.ref_init, self.proposal_head, self.proposal_class = None, None, None
+        if proposals:
+            box = (tuple(x_range), tuple(y_range))
+            self.proposal_head = CentreProposalHead(dim, num_classes, num_points, *box)
+            self.proposal_class = nn.Embedding(num_classes, dim)
+        else:
+            self.ref_init = nn.Linear(dim, 2)  # learnt initial reference points
 
     def _query_pos(self, ref: Tensor) -> Tensor:
         return self.pos_proj(sine_embedding(self.bev_box.to_meters(ref), self.dim, self.pos_scale))
 
-    def _points(self, ref: Tensor, delta: Tensor) -> Tensor:
-        """References (B, Q, G, 2) + head output (B, Q, G, 2 * ppq) -> normalized points (B, Q, G, ppq, 2)."""
-        return (
-            inverse_sigmoid(ref).unsqueeze(-2) + delta.unflatten(-1, (self.points_per_query, 2))
-        ).sigmoid()
+    def _points(self, anchor: Tensor, delta: Tensor) -> Tensor:
+        """Anchor points (B, Q, G, ppq or 1, 2) + head output (B, Q, G, 2 * ppq) -> normalized points
+        (B, Q, G, ppq, 2): each point moves from its anchor (a point query's reference, or the
+        proposal's own points) in logit space."""
+        return (inverse_sigmoid(anchor) + delta.unflatten(-1, (self.points_per_query, 2))).sigmoid()
+
+    def _initial(self, scene: dict[str, Tensor], x: Tensor) -> tuple[Tensor, Tensor, dict[str, Tensor]]:
+        """(content queries (B, Q, G, D), first anchor points (B, Q, G, ppq or 1, 2), the dense
+        proposal outputs): learnt references, or the selected proposals (detached)."""
+        if self.proposal_head is None:
+            return x, self.ref_init(x).sigmoid().unsqueeze(-2), {}
+        heatmap, points = self.proposal_head(scene["bev_map"])
+        dense = {"map_heatmap": heatmap, "map_proposal_points": points}
+        points, cls, _ = select_proposals(heatmap, points, self.num_queries)
+        anchor = self.bev_box.normalize(points).unflatten(2, (-1, self.points_per_query))  # (B, Q, G, ppq, 2)
+        return x + self.proposal_class(cls)[:, :, None], anchor, dense
 
     def forward(self, scene: dict[str, Tensor]) -> dict[str, Tensor]:
         bev = scene["bev_tokens"]
@@ -148,26 +171,28 @@ class MapDecoder(nn.Module):
             raise ValueError(f"MapDecoder dim {self.dim} != BEV token width {bev.shape[-1]}")
         b = bev.shape[0]
         query = self.instance_embed.weight[:, None] + self.point_embed.weight[None]  # (Q, G, D)
-        x = query.unsqueeze(0).expand(b, -1, -1, -1)
-        ref = self.ref_init(x).sigmoid()  # (B, Q, G, 2) normalized
+        x, first, dense = self._initial(scene, query.unsqueeze(0).expand(b, -1, -1, -1))
+        ref = first.mean(dim=-2)  # (B, Q, G, 2) normalized
         layer_points: list[Tensor] = []  # (B, Q, P, 2) normalized, per layer
         layer_tokens: list[Tensor] = []  # (B, Q, D) instance features, per layer
         for k, layer in enumerate(self.layers):
-            anchor = ref if k == 0 else ref.detach()  # later layers refine, gradients stop (Deformable DETR)
-            x = layer(x, self._query_pos(ref), anchor, scene)
+            # later layers refine from the last references, gradients stop (Deformable DETR)
+            anchor = first if k == 0 else ref.detach().unsqueeze(-2)
+            x = layer(x, self._query_pos(ref), anchor.mean(dim=-2), scene)
             if self.iterative_refine:
                 points = self._points(anchor, self.reg_heads[k](x))
                 ref = points.mean(dim=-2)
                 layer_points.append(points.flatten(2, 3))
                 layer_tokens.append(x.mean(dim=2))
         if not self.iterative_refine:
-            layer_points.append(self._points(ref, self.reg_heads[0](x)).flatten(2, 3))
+            layer_points.append(self._points(first, self.reg_heads[0](x)).flatten(2, 3))
             layer_tokens.append(x.mean(dim=2))
         tokens = layer_tokens[-1]  # (B, Q, D) instance features = E_M
         out = {
             "map_logits": self.cls_head(tokens),
             "map_points": self.bev_box.to_meters(layer_points[-1]),  # (B, Q, P, 2)
             "map_tokens": tokens,
+            **dense,  # map_heatmap (B, C, h, w), map_proposal_points (B, C, h, w, P, 2) with proposals
         }
         if self.aux_outputs and len(self.layers) > 1:  # (B, L - 1, Q, C + 1), (B, L - 1, Q, P, 2)
             out["map_aux_logits"] = self.cls_head(torch.stack(layer_tokens[:-1], dim=1))

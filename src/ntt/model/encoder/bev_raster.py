@@ -17,7 +17,7 @@ from torch.nn import functional as F
 
 from ntt.frames import BEV_X_RANGE, BEV_Y_RANGE
 from ntt.model.encoder.base import SceneEncoder
-from ntt.model.layers import sine_embedding
+from ntt.model.layers import sine_embedding, token_centres
 
 
 class BasicBlock(nn.Module):
@@ -43,16 +43,6 @@ class BasicBlock(nn.Module):
         y = self.relu(self.bn1(self.conv1(x)))
         y = self.bn2(self.conv2(y))
         return self.relu(y + self.shortcut(x))
-
-
-def token_centres(h: int, w: int, x_range: tuple[float, float], y_range: tuple[float, float]) -> Tensor:
-    """Ego-frame centres (h * w, 2) in meters of an h x w token grid over the BEV range, raster order."""
-    (x_min, x_max), (y_min, y_max) = x_range, y_range
-    i = torch.arange(h, dtype=torch.float32)
-    j = torch.arange(w, dtype=torch.float32)
-    x = x_max - (i + 0.5) * (x_max - x_min) / h
-    y = y_max - (j + 0.5) * (y_max - y_min) / w
-    return torch.stack(torch.meshgrid(x, y, indexing="ij"), dim=-1).reshape(h * w, 2)
 
 
 class BEVRasterEncoder(SceneEncoder):
