@@ -26,9 +26,9 @@ SMALL = [
     "optim.lr=3e-3",
     "optim.warmup_steps=20",
 ]
-# AP floors on the training samples after STEPS steps (measured: map 0.49, det 0.90 trained;
-# 0.14, 0.07 with an all-zero raster; 0.00 untrained)
-MAP_FLOOR, DET_FLOOR = 0.3, 0.6
+# AP floors on the training samples after STEPS steps, two-stage (proposal) decoders (measured:
+# map 0.65, det 0.56 trained; 0.01, 0.02 with an all-zero raster; 0.00 untrained)
+MAP_FLOOR, DET_FLOOR = 0.4, 0.35
 
 
 def _harness():

@@ -193,18 +193,3 @@ def test_the_two_stage_agent_decoder_refines_from_the_selected_centres():
     scene.update(map_points=torch.zeros(1, 2, 20, 2), map_tokens=torch.zeros(1, 2, 32))
     terms = AgentDetectionLoss()(dec.train()(scene), {**_agent_batch(), "agent_vel": torch.zeros(1, 3, 2)})
     assert {"agent_prop_heat", "agent_prop_ctr", "agent_cls"} <= set(terms)
-
-
-def test_a_hybrid_agent_decoder_keeps_its_last_queries_learnt():
-    dec = AgentDecoder(
-        dim=32, num_queries=6, num_layers=1, proposals=True, learnt_queries=2, aux_outputs=False
-    )
-    scene = {"bev_tokens": torch.randn(1, 120, 32), "bev_map": torch.randn(1, 32, 30, 15)}
-    with torch.no_grad():
-        _, ref, dense = dec._initial(scene, 1)
-        chosen, _, _ = select_proposals(dense["agent_heatmap"], dense["agent_proposal_centre"], 4)
-    assert ref.shape == (1, 6, 2) and dec.ref_embed.weight.shape == (2, 2)
-    torch.testing.assert_close(ref[0, 4:], dec.ref_embed.weight)
-    torch.testing.assert_close(BOX.to_meters(ref[:, :4].sigmoid()), chosen[:, :, 0], atol=1e-4, rtol=0)
-    with pytest.raises(ValueError, match="learnt_queries"):
-        AgentDecoder(dim=32, num_queries=6, proposals=True, learnt_queries=6)

@@ -1,7 +1,8 @@
 """The agent decoder (DETR-style detection + VAD-style interaction and motion) -> E_A.
 
-1. Detection: Q_a queries, each with a learnt reference centre (normalized BEV coordinates, see
-   :class:`ntt.model.layers.BEVBox`) whose sine encoding is its positional query, run L decoder
+1. Detection: Q_a queries, each with a reference centre (normalized BEV coordinates, see
+   :class:`ntt.model.layers.BEVBox`; learnt, or with ``proposals`` the centre of one of the best
+   dense proposals, :mod:`ntt.model.proposals`) whose sine encoding is its positional query, run L decoder
    layers (self-attention, cross-attention to the BEV — global, or deformable around the reference
    centre, :mod:`ntt.model.bev_attention` — FFN). With ``iterative_refine`` each layer's box head
    moves the reference centre for the next layer (Deformable DETR's box refinement, gradients
@@ -96,11 +97,9 @@ class AgentDecoder(nn.Module):
             supervision (needs ``iterative_refine``).
         proposals: two-stage queries: a dense head on ``bev_map`` proposes agent centres
             (:mod:`ntt.model.proposals`; outputs ``agent_heatmap``, ``agent_proposal_centre``) and
-            the best Q - ``learnt_queries`` become queries' reference centres (plus an embedding of
-            their class); false: learnt reference centres for all Q.
-        learnt_queries: with proposals, the queries that keep learnt reference centres, for agents
-            closer together than the proposal grid tells apart (cones, parked bicycles ~0.7 m apart
-            against 2 m cells and a 3 x 3 suppression).
+            the Q best become the queries' reference centres (plus an embedding of their class);
+            false: learnt reference centres. Agents closer together than the 2 m cells and the
+            3 x 3 suppression tell apart (cones, parked bicycles ~0.7 m apart) share proposals.
         num_modes: N_a motion modes (6).
         future_steps: motion steps (6, 0.5 s apart).
         pos_scale: ``scale`` (m) of the sine encoding of positions.
@@ -122,7 +121,6 @@ class AgentDecoder(nn.Module):
         iterative_refine: bool = True,
         aux_outputs: bool = True,
         proposals: bool = False,
-        learnt_queries: int = 0,
         num_modes: int = 6,
         future_steps: int = FUTURE_FRAMES,
         pos_scale: float = 1.0,
@@ -139,16 +137,13 @@ class AgentDecoder(nn.Module):
         self.num_modes, self.future_steps, self.pos_scale = num_modes, future_steps, pos_scale
         self.bev_box = BEVBox(tuple(x_range), tuple(y_range))
         self.query_embed = nn.Embedding(num_queries, dim)
-        if proposals and not 0 <= learnt_queries < num_queries:
-            raise ValueError(f"learnt_queries {learnt_queries} must be in [0, num_queries {num_queries})")
-        self.num_learnt = learnt_queries if proposals else num_queries
         self.ref_embed, self.proposal_head, self.proposal_class = None, None, None
         if proposals:
             box = (tuple(x_range), tuple(y_range))
             self.proposal_head = CentreProposalHead(dim, num_classes, 1, *box)
             self.proposal_class = nn.Embedding(num_classes, dim)
-        if self.num_learnt:
-            self.ref_embed = nn.Embedding(self.num_learnt, 2)  # reference centres, logit space
+        else:
+            self.ref_embed = nn.Embedding(num_queries, 2)  # reference centres, logit space
             nn.init.uniform_(self.ref_embed.weight, -2.0, 2.0)
         self.pos_proj = MLP(dim, dim, dim, 2)
         self.layers = nn.ModuleList(
@@ -166,18 +161,15 @@ class AgentDecoder(nn.Module):
 
     def _initial(self, scene: dict[str, Tensor], b: int) -> tuple[Tensor, Tensor, dict[str, Tensor]]:
         """(content queries (B, Q, D), reference centre logits (B, Q, 2), the dense proposal outputs):
-        the selected proposals' centres (detached) first, then the learnt references."""
+        learnt references, or the selected proposals' centres (detached)."""
         x = self.query_embed.weight.unsqueeze(0).expand(b, -1, -1)
-        learnt = self.ref_embed.weight.unsqueeze(0).expand(b, -1, -1) if self.num_learnt else None
         if self.proposal_head is None:
-            return x, learnt, {}
+            return x, self.ref_embed.weight.unsqueeze(0).expand(b, -1, -1), {}
         heatmap, centres = self.proposal_head(scene["bev_map"])
-        k = self.num_queries - self.num_learnt
-        chosen, cls, _ = select_proposals(heatmap, centres, k)  # (B, k, 1, 2) m
+        chosen, cls, _ = select_proposals(heatmap, centres, self.num_queries)  # (B, Q, 1, 2) m
         ref = inverse_sigmoid(self.bev_box.normalize(chosen[:, :, 0]))
         dense = {"agent_heatmap": heatmap, "agent_proposal_centre": centres}
-        content = torch.cat([x[:, :k] + self.proposal_class(cls), x[:, k:]], dim=1)
-        return content, ref if learnt is None else torch.cat([ref, learnt], dim=1), dense
+        return x + self.proposal_class(cls), ref, dense
 
     def _pos(self, xy: Tensor) -> Tensor:
         """Positional query (..., D) of ego-frame positions (..., 2) in meters."""

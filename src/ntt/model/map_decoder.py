@@ -19,6 +19,11 @@ and, with ``iterative_refine``, a per-layer head predicts the points from the re
 their mean); without it one head predicts the points from the initial references after the
 last layer. Class logits come from the instance features
 (mean over its point queries); these instance features are the map tokens E_M.
+
+Initial reference points are learnt (one per point query, as MapTR), or, with ``proposals``
+(two-stage), the points of the Q best dense proposals (:mod:`ntt.model.proposals`): the first
+layer then moves each of a query's points from the proposal's own point, later layers from their
+point query's reference, as before.
 """
 
 from __future__ import annotations
