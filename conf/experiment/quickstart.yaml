@@ -18,7 +18,10 @@ model:                          # model keys (conf/model)
                                   # sensor raster is drawn in the t0 ego frame, so without it the model cannot
                                   # see its own speed (val L2 avg 3.5 m after 2 epochs vs 1.4 m with it); its
                                   # MLP is new in stage 2 (init_from lists its keys as missing)
+stage:                          # conf/stage/e2e.yaml
+  weights:                      # loss-group weights
+    target: 0.26                  # w_t (paper 0.2): the best trial of the target search (docs/results.md), rounded
 optim:                          # AdamW + warm-up + cosine (OptimConfig)
-  lr: 1.0e-3                      # 10x the paper's 1e-4: the planner's setting (stage 1 takes 3e-3)
+  lr: 1.5e-3                      # 15x the paper's 1e-4: the best trial of the target search, rounded (stage 1 takes 3e-3)
 trainer:                        # lightning Trainer arguments (conf/trainer)
   max_epochs: 6                   # stage-2 epochs

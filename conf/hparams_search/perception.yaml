@@ -24,6 +24,6 @@ hydra:                          # Hydra's settings (conf/hydra/default.yaml) for
       seed: 0                   # the same command proposes the same trials
       n_startup_trials: 4       # random trials before TPE starts modelling
     params:                     # the search space: one Hydra override per key
-      optim.lr: tag(log, interval(1.0e-4, 3.0e-3))  # peak learning rate (quickstart: 1e-3)
+      optim.lr: tag(log, interval(3.0e-4, 1.0e-2))  # peak learning rate (quickstart stage 1: 3e-3)
       optim.weight_decay: tag(log, interval(1.0e-3, 1.0e-1))  # AdamW weight decay (paper: 0.01)
       data.batch_size: choice(16, 32)  # samples per batch (quickstart: 32)

@@ -1,6 +1,7 @@
 # NTT: navigation path -> target point -> trajectory (NTT_METHOD.md sections 3-5).
 defaults:                       # Hydra defaults list
-  - candidates: cpu             # target candidates: cpu (default, ~260) | dense (paper-like, ~1000) (conf/model/planner/candidates)
+  - candidates: dense           # target candidates: dense (default, paper-like, ~1000; chosen by the target search,
+                                # docs/results.md) | cpu (~260, ~35 % faster stage 2) (conf/model/planner/candidates)
   - _self_                      # this file after the preset
 _target_: ntt.model.planner.NTTPlanner  # the class
 dim: ${model.dim}               # token width D (conf/model/default.yaml: one value for every part)
@@ -9,7 +10,8 @@ path_features: true             # target head also reads each candidate's arc le
                                 # paper, positions only; quickstart, one seed: test target miss 48 -> 39 % with the deformable decoders)
 p_ego: path_start               # p_ego of P = maxpool(F^2) + g_e(p_ego): path_start (ego relative to the path start) | origin (paper literal, zeros)
 num_blocks: 1                   # stacked target-head blocks ("stacked across stages")
-teacher_forcing: true           # train completion on the GT-nearest candidate (DenseTNT); eval uses the predicted target
+teacher_forcing: false          # completion trained on the predicted target, as at eval (chosen by the target search,
+                                # docs/results.md); true: on the GT-nearest candidate (DenseTNT)
 use_ego_status: false           # LEAK switch: add an MLP embedding of ego_status (speed, accel, yaw rate) to P
 position_scale: 30.0            # meters dividing positions fed to the perceptrons g_1, g_4, g_e
 num_steps: 6                    # k plan waypoints (0.5 s apart)

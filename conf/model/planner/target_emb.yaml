@@ -1,12 +1,14 @@
 # Table 3 'tgt+emb': the target planner with a learnt embedding instead of the navigation feature P.
 defaults:                       # Hydra defaults list
-  - candidates: cpu             # target candidates: cpu (default, ~260) | dense (paper-like, ~1000) (conf/model/planner/candidates)
+  - candidates: dense           # target candidates: dense (default, paper-like, ~1000; chosen by the target search,
+                                # docs/results.md) | cpu (~260, ~35 % faster stage 2) (conf/model/planner/candidates)
   - _self_                      # this file after the preset
 _target_: ntt.model.planner.TargetEmbPlanner  # the class
 dim: ${model.dim}               # token width D (conf/model/default.yaml: one value for every part)
 num_heads: 4                    # attention heads of every cross-attention
 num_blocks: 1                   # stacked target-head blocks ("stacked across stages")
-teacher_forcing: true           # train completion on the GT-nearest candidate (DenseTNT); eval uses the predicted target
+teacher_forcing: false          # completion trained on the predicted target, as at eval (chosen by the target search,
+                                # docs/results.md); true: on the GT-nearest candidate (DenseTNT)
 use_ego_status: false           # LEAK switch: add an MLP embedding of ego_status (speed, accel, yaw rate) to P
 position_scale: 30.0            # meters dividing positions fed to the perceptrons g_1, g_4, g_e
 num_steps: 6                    # k plan waypoints (0.5 s apart)

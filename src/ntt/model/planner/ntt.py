@@ -5,9 +5,10 @@ Table 3 variants only change where P comes from:
 ``NTTPlanner`` (the navigation path), ``TargetEmbPlanner`` (a learnt embedding),
 ``TargetCmdPlanner`` (the command, LEAK).
 
-Teacher forcing (``teacher_forcing``, default True, as DenseTNT; the paper is silent): in
-training, completion is conditioned on the candidate nearest the ground-truth 3 s end point
-(samples without a valid 3 s future fall back to the predicted target); in eval always on the
+Teacher forcing (``teacher_forcing``, the class default True, as DenseTNT; the paper is silent;
+the planner configs set False, chosen by the target search of docs/results.md): in training,
+completion is conditioned on the candidate nearest the ground-truth 3 s end point (samples without
+a valid 3 s future fall back to the predicted target); without it, and in eval always, on the
 predicted target p_t = argmax of the target probabilities. The output ``target_point`` is always
 the *predicted* target.
 """
