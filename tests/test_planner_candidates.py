@@ -180,11 +180,13 @@ def test_cpu_default_is_coarser_than_dense():
 
 
 def test_presets_match_the_config_defaults_and_compose():
+    """The class default is the cpu preset; the target planners' configs default to the dense one
+    (the target search's choice), the same preset for the three of them."""
     assert CandidateConfig.from_any(OmegaConf.load(PRESETS / "cpu.yaml")) == CandidateConfig()
     assert DENSE.spacing == 1.0 and DENSE.lateral_offsets == (-2.0, -1.0, 1.0, 2.0)  # DenseTNT's
     with initialize_config_dir(config_dir=str(PRESETS.parent), version_base="1.3"):
         for planner in ("ntt", "target_emb", "target_cmd"):
             default = compose(config_name=planner).candidates
-            dense = compose(config_name=planner, overrides=["candidates=dense"]).candidates
-            assert CandidateConfig.from_any(default) == CandidateConfig()
-            assert CandidateConfig.from_any(dense) == DENSE
+            cpu = compose(config_name=planner, overrides=["candidates=cpu"]).candidates
+            assert CandidateConfig.from_any(default) == DENSE
+            assert CandidateConfig.from_any(cpu) == CandidateConfig()

@@ -114,12 +114,14 @@ class MapDetectionLoss(LossTerm):
         gt_norm = self.bev_box.normalize(gt_pts.to(pred))
         num_points = pred.shape[-2]
 
-        with torch.no_grad():  # matching cost (B, Q, G) of the whole batch
-            cls = focal_class_cost(logits, gt_cls.clamp(0, self.num_classes - 1), self.alpha, self.gamma)
+        with torch.no_grad():  # matching cost (B, Q, G) of the whole batch, float32 (under autocast too)
+            cls = focal_class_cost(
+                logits.float(), gt_cls.clamp(0, self.num_classes - 1), self.alpha, self.gamma
+            )
             pts = torch.zeros_like(cls)
             for orders, idx in self.kind_groups(gt_cls, gt_mask, num_points):
                 b, g = idx[:, 0], idx[:, 1]
-                pts[b, :, g] = min_order_l1(pred[b], gt_norm[b, g], orders)
+                pts[b, :, g] = min_order_l1(pred[b].float(), gt_norm[b, g].float(), orders)
             assign = batched_assignment(self.cls_weight * cls + self.pts_weight * pts, gt_mask)
         num_matched = max(int((assign >= 0).sum()), 1)
 
