@@ -29,6 +29,7 @@ import lightning.pytorch as pl
 from omegaconf import DictConfig, OmegaConf
 
 from ntt.cli.errors import ntt_main
+from ntt.data.splits import SPLITS  # train too: to tell underfitting from poor generalisation
 from ntt.evaluation.loading import load_module
 from ntt.evaluation.nav_perturb import NavPerturbation
 from ntt.evaluation.runner import MODEL
@@ -38,7 +39,6 @@ from ntt.lit.logging import append_results
 from ntt.metrics.suite import EvalSuite
 
 log = logging.getLogger(__name__)
-SPLITS = ("train", "val", "test")  # train: to tell underfitting from poor generalisation
 MAIN = [*horizon_columns("l2_stp3", "L2", "m"), *horizon_columns("col_box", "col box", "%")]
 MAIN += [
     Column("col_vad_avg", "col vad avg (%)"),

@@ -11,7 +11,7 @@ import torch
 from torch.utils.data import DataLoader, Sampler
 
 from ntt.data.dataset import ShardDataset, collate_samples, raster_to_float
-from ntt.data.splits import SPLITS, dataset_dir, plain_config, split_plan
+from ntt.data.splits import SPLITS, check_split, dataset_dir, plain_config, split_plan
 from ntt.data.storage import DEFAULT_SHARD_SIZE, ensure_split
 
 STAGE_SPLITS = {"fit": ("train", "val"), "validate": ("val",), "test": ("test",), "predict": ("test",)}
@@ -103,8 +103,12 @@ class NTTDataModule(pl.LightningDataModule):
 
     def setup(self, stage: str | None = None) -> None:
         for split in STAGE_SPLITS.get(stage, SPLITS) if stage else SPLITS:
-            if split not in self.datasets:
-                self.datasets[split] = ShardDataset(self.split_dir(split), verify=self.verify)
+            self._open(split)
+
+    def _open(self, split: str) -> None:
+        """Open ``split``'s shards once."""
+        if split not in self.datasets:
+            self.datasets[split] = ShardDataset(self.split_dir(split), verify=self.verify)
 
     def _loader(self, split: str, shuffle: bool) -> DataLoader:
         if split not in self.datasets:
@@ -142,10 +146,8 @@ class NTTDataModule(pl.LightningDataModule):
     def eval_dataloader(self, split: str) -> DataLoader:
         """Any split in its stored order, set up on demand (evaluation: the train split too, to tell
         a model that underfits from one that does not generalise)."""
-        if split not in SPLITS:
-            raise ValueError(f"unknown split {split!r}; expected one of {SPLITS}")
-        if split not in self.datasets:
-            self.datasets[split] = ShardDataset(self.split_dir(split), verify=self.verify)
+        check_split(split)
+        self._open(split)
         return self._loader(split, shuffle=False)
 
     def on_after_batch_transfer(self, batch: dict, dataloader_idx: int) -> dict:

@@ -81,11 +81,16 @@ class SplitPlan:
     runner: Callable[[ScenarioJob, Any], list[dict] | JobOutput] = field(default=job_output)
 
 
+def check_split(split: str) -> None:
+    """ValueError unless ``split`` is one of :data:`SPLITS`."""
+    if split not in SPLITS:
+        raise ValueError(f"unknown split {split!r}; expected one of {SPLITS}")
+
+
 def split_plan(cfg: Mapping, split: str) -> SplitPlan:
     """The jobs of ``split`` (train | val | test) under the data config ``cfg``."""
     cfg = plain_config(cfg)
-    if split not in SPLITS:
-        raise ValueError(f"unknown split {split!r}; expected one of {SPLITS}")
+    check_split(split)
     source = cfg.get("source")
     sample_cfg = sample_config(cfg)
     seed0 = int(cfg["seed_base"][split])
