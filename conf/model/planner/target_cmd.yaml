@@ -2,7 +2,7 @@
 # LEAK: the command is computed from the ground-truth future (at test time too).
 defaults:                       # Hydra defaults list
   - candidates: dense           # target candidates: dense (default, paper-like, ~1000; chosen by the target search,
-                                # docs/results.md) | cpu (~260, ~35 % faster stage 2) (conf/model/planner/candidates)
+                                # docs/results.md) | cpu (~260; quickstart stage 2 237 s vs 323 s) (conf/model/planner/candidates)
   - _self_                      # this file after the preset
 _target_: ntt.model.planner.TargetCmdPlanner  # the class
 dim: ${model.dim}               # token width D (conf/model/default.yaml: one value for every part)

@@ -1,7 +1,7 @@
 # Table 3 'tgt+emb': the target planner with a learnt embedding instead of the navigation feature P.
 defaults:                       # Hydra defaults list
   - candidates: dense           # target candidates: dense (default, paper-like, ~1000; chosen by the target search,
-                                # docs/results.md) | cpu (~260, ~35 % faster stage 2) (conf/model/planner/candidates)
+                                # docs/results.md) | cpu (~260; quickstart stage 2 237 s vs 323 s) (conf/model/planner/candidates)
   - _self_                      # this file after the preset
 _target_: ntt.model.planner.TargetEmbPlanner  # the class
 dim: ${model.dim}               # token width D (conf/model/default.yaml: one value for every part)
