@@ -13,19 +13,20 @@ from ntt.scenario.sources import ScenarioJob
 from ntt.vocabulary import CENTERLINE, DIVIDER
 
 # four samples: (turning, command, agents A, map elements M, ego speed, yaw rate, speeds over the
-# last two half-seconds of history, nav_error, exits X)
+# last two half-seconds of history, nav_error, exits X, the nav path's y at its start and its
+# first point's heading: the ego is -y to its left along x)
 HAND = [
-    (True, 0, 0, 5, 0.2, 0.0, (0.5, 0.25), (-1.0, 2.0, 0.5), 0),
-    (False, 1, 1, 5, 2.0, 0.5, (2.0, 2.0), (1.0, -2.0, 0.5), 2),
-    (False, 2, 2, 5, 3.0, -0.1, (2.0, 3.0), (-3.0, 0.0, 0.1), 0),
-    (True, 2, 3, 1, 4.0, 0.0, (5.0, 4.0), (3.0, 4.0, 0.1), 3),
+    (True, 0, 0, 5, 0.2, 0.0, (0.5, 0.25), (-1.0, 2.0, 0.5), 0, (-2.0, 0.0)),
+    (False, 1, 1, 5, 2.0, 0.5, (2.0, 2.0), (1.0, -2.0, 0.5), 2, (1.5, 0.0)),
+    (False, 2, 2, 5, 3.0, -0.1, (2.0, 3.0), (-3.0, 0.0, 0.1), 0, (-3.0, 0.0)),
+    (True, 2, 3, 1, 4.0, 0.0, (5.0, 4.0), (3.0, 4.0, 0.1), 3, (-2.0, np.pi)),  # a path heading -x
 ]
 
 
 def hand_runner(job: ScenarioJob, sample_cfg: object) -> list[dict]:
     rng = np.random.default_rng(job.index)
     out = []
-    for k, (turning, command, a, m, speed, yaw_rate, (v1, v2), nav_error, exits) in enumerate(
+    for k, (turning, command, a, m, speed, yaw_rate, (v1, v2), nav_error, exits, (y, heading)) in enumerate(
         HAND[2 * job.index : 2 * job.index + 2]
     ):
         s = fake_sample(rng, m, a, (job.index, k))
@@ -38,6 +39,9 @@ def hand_runner(job: ScenarioJob, sample_cfg: object) -> list[dict]:
             ego_history=np.stack([x, np.zeros(4), np.zeros(4)], 1).astype(np.float32),
             agent_class=np.arange(a, dtype=np.int64) % 2,  # vehicle, pedestrian, vehicle
             nav_error=np.array(nav_error, dtype=np.float32),
+            nav_path=(
+                np.array([0.0, y]) + np.outer(np.arange(11.0) * 5, [np.cos(heading), np.sin(heading)])
+            ).astype(np.float32),
         )
         out.append(s)
     return out
@@ -70,6 +74,9 @@ def test_split_stats_by_hand(hand_split):
     assert st["ego_accel"] == pytest.approx({"min": -2.0, "p5": -1.775, "p95": 1.7, "max": 2.0})
     # |speed x yaw rate| 0, 1, 0.3, 0: p95 = 0.3 + 0.85 * 0.7
     assert st["ego_lat_accel"] == pytest.approx({"p95": 0.895, "max": 1.0})
+    # offsets (left +): 2, -1.5, 3, and -2 (the ego 2 m on the right of a path heading -x)
+    assert st["nav_offset"] == pytest.approx({"p10": -1.85, "p50": 0.25, "p90": 2.7}, abs=1e-6)
+    assert st["left_of_nav_fraction"] == 0.5
     assert st["nav_error_mean_abs"] == pytest.approx({"lateral_bias": 2.0, "shift": 2.0, "jitter": 0.3})
     assert st["skipped"] == 0
 

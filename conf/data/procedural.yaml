@@ -1,7 +1,7 @@
 # The embedded default data set: procedural towns (ntt.scenario.procedural), built into shards by
 # `ntt-data` and served by NTTDataModule (ntt-train instantiates this group). Data-set keys below
 # are read by ntt.data.splits (the one place where they become dataclasses); a section
-# (styles / traffic / sample) holds overrides of the dataclass defaults, any field may be set.
+# (town / traffic / sample) holds overrides of the dataclass defaults, any field may be set.
 _target_: ntt.data.datamodule.NTTDataModule  # the class ntt-train instantiates
 # --- loading (not part of the cache's identity) ---
 data_dir: null                  # the cache folder with train/ val/ test/; null: <cache_root>/<name>-<hash8>
@@ -30,6 +30,9 @@ styles:                         # TownStyle preset per split (ntt/scenario/proce
   train: default               # training towns
   val: default                 # validation towns (same style, other seeds)
   test: heldout                 # test towns come from a style never seen in training
+town:                           # TownStyle overrides over every split's preset (ntt/scenario/procedural/style.py), e.g.
+  left_hand_share: 0.5          # share of left-hand-traffic towns (the right-hand town reflected, ntt.scenario.mirror;
+                                # nuScenes: Singapore drives on the left, Boston on the right); 0.0: right-hand only
 traffic:                        # TrafficConfig overrides (ntt/scenario/procedural/style.py; its defaults: 30 vehicles, 30 parked, 48 pedestrians, 3 roadworks, 3 bicycle racks, mostly near the ego), e.g.
   duration_s: 20.0              # scenario length (s)
 sample:                         # SampleConfig overrides (ntt/sample/config.py): nested nav / raster / map

@@ -17,4 +17,5 @@ num_train: null                 # (procedural only)
 num_val: null                   # unused: the file lists above define the splits
 num_test: null                  # unused: the file lists above define the splits
 styles: null                    # (procedural only)
+town: null                      # (procedural only)
 traffic: null                   # (procedural only)

@@ -130,11 +130,14 @@ def split_plan(cfg: Mapping, split: str) -> SplitPlan:
 
 def dataset_dir(cfg: Mapping) -> Path:
     """Default cache folder of a data config: ``<cache_root>/<name>-<hash8>``, where the hash
-    covers what every split shares (source, styles, traffic, sample config), not the counts: a
-    change of ``num_train`` rebuilds only the train split (its manifest no longer matches)."""
+    covers what every split shares (source, the town styles with their values, traffic, sample
+    config), not the counts: a change of ``num_train`` rebuilds only the train split (its
+    manifest no longer matches), a changed world gets its own folder."""
     cfg = plain_config(cfg)
-    world = {k: v for k, v in cfg.items() if k in ("source", "styles", "traffic", "sample", "dir", "reader")}
+    world = {k: v for k, v in cfg.items() if k in ("source", "traffic", "sample", "dir", "reader")}
     world["sample"] = _jsonable(sample_config(cfg))
+    if cfg.get("source") == "procedural":
+        world["styles"] = {s: _jsonable(town_style(cfg, s)) for s in SPLITS}
     return Path(cfg["cache_root"]) / f"{cfg['name']}-{config_hash(world)[:8]}"
 
 

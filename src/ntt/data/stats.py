@@ -7,8 +7,10 @@ exits, agents and map elements per sample (mean / p50 / p95) and agents per samp
 (mean), the ego's motion at the key frames (from the ego status and the ego history: speed mean /
 p50 / p90 / p95 / max and the share of stopped samples, below :data:`STOPPED_SPEED`;
 acceleration over the last second of history; lateral acceleration speed x yaw rate), the lane
-spacing at the ego (see :func:`lane_spacing`) and the navigation-path error applied (mean
-|lateral bias|, |longitudinal shift|, RMS jitter, m).
+spacing at the ego (see :func:`lane_spacing`), the ego's side of the navigation path (see
+:func:`nav_offset`: the road-level path runs along the road centre, so the ego keeps to the right
+of it in right-hand traffic and to the left in left-hand traffic) and the navigation-path error
+applied (mean |lateral bias|, |longitudinal shift|, RMS jitter, m).
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ SPEED_KEYS = ("mean", "p50", "p90", "p95", "max")
 ACCEL_KEYS = ("min", "p5", "p95", "max")
 LAT_ACCEL_KEYS = ("p95", "max")
 SPACING_KEYS = ("p10", "p50", "p90")
+NAV_OFFSET_KEYS = ("p10", "p50", "p90")
 
 
 def split_stats(split_dir: str | Path, verify: bool = True) -> dict:
@@ -58,6 +61,7 @@ def split_stats(split_dir: str | Path, verify: bool = True) -> dict:
     spacing = [lane_spacing(s["map_points"], s["map_class"], s[offsets_key("map")]) for s in shards]
     spacing = np.concatenate(spacing) if shards else np.zeros(0)
     measured = spacing[np.isfinite(spacing)]
+    offset = nav_offset(column("nav_path").reshape(len(status), -1, 2))
     return {
         "split": manifest.get("split", split_dir.name),
         "scenarios": manifest["num_scenarios"],
@@ -77,6 +81,8 @@ def split_stats(split_dir: str | Path, verify: bool = True) -> dict:
         "ego_accel": _summary(history_accel(column("ego_history").reshape(-1, 4, 3)), ACCEL_KEYS),
         "ego_lat_accel": _summary(np.abs(status[:, 0] * status[:, 2]), LAT_ACCEL_KEYS),
         "lane_spacing": {"measured": len(measured), **_summary(measured, SPACING_KEYS)},
+        "nav_offset": _summary(offset, NAV_OFFSET_KEYS),
+        "left_of_nav_fraction": _mean(offset > 0),
         "nav_error_mean_abs": {n: _mean(np.abs(nav_error[:, i])) for i, n in enumerate(NAV_ERRORS)},
         "skipped": len(manifest.get("skipped", [])),
     }
@@ -90,6 +96,18 @@ def history_accel(ego_history: np.ndarray) -> np.ndarray:
         return np.zeros(0)
     step = np.linalg.norm(np.diff(ego_history[:, 1:, :2], axis=1), axis=-1) / KEYFRAME_DT  # (N, 2)
     return (step[:, 1] - step[:, 0]) / KEYFRAME_DT
+
+
+def nav_offset(nav_path: np.ndarray) -> np.ndarray:
+    """(N,) signed lateral offset (m, + = left) of the ego (the origin) from the line through the
+    first segment of its navigation path ``nav_path`` (N, m + 1, 2) (ego frame): the ego's side of
+    the road-level route. 0 where that segment has no length."""
+    if len(nav_path) == 0:
+        return np.zeros(0)
+    a, d = nav_path[:, 0].astype(np.float64), (nav_path[:, 1] - nav_path[:, 0]).astype(np.float64)
+    length = np.linalg.norm(d, axis=-1)
+    cross = d[:, 0] * -a[:, 1] - d[:, 1] * -a[:, 0]  # d x (origin - a)
+    return np.where(length > 0, cross / np.maximum(length, 1e-12), 0.0)
 
 
 def lane_spacing(map_points: np.ndarray, map_class: np.ndarray, offsets: np.ndarray) -> np.ndarray:
@@ -161,6 +179,9 @@ def stats_rows(stats: Sequence[dict]) -> tuple[list[str], list[list[str]]]:
           for k in LAT_ACCEL_KEYS],
         ("lane spacing at the ego: samples measured", lambda s: s["lane_spacing"]["measured"]),
         *[(f"lane spacing at the ego {k} (m)", lambda s, k=k: s["lane_spacing"][k]) for k in SPACING_KEYS],
+        *[(f"ego offset from the nav path (left +) {k} (m)", lambda s, k=k: s["nav_offset"][k])
+          for k in NAV_OFFSET_KEYS],
+        ("ego left of the nav path (fraction)", lambda s: s["left_of_nav_fraction"]),
         *[(f"nav error |{n}| mean (m)", lambda s, n=n: s["nav_error_mean_abs"][n]) for n in NAV_ERRORS],
         ("skipped scenarios", lambda s: s["skipped"]),
     ):  # fmt: skip

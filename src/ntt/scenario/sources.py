@@ -52,11 +52,12 @@ def make_scenario(job: ScenarioJob) -> Scenario:
 
 
 def town_style(cfg: Mapping, split: str) -> TownStyle:
+    """The TownStyle preset ``styles.<split>`` with the ``town`` section's overrides (every split)."""
     presets = {"default": TownStyle.default, "heldout": TownStyle.heldout}
     name = cfg["styles"][split]
     if name not in presets:
         raise ValueError(f"styles.{split} = {name!r}; expected one of {sorted(presets)}")
-    return presets[name]()
+    return from_overrides(presets[name](), cfg.get("town") or {}, "town")
 
 
 def traffic_config(cfg: Mapping) -> TrafficConfig:

@@ -5,7 +5,10 @@ path (:mod:`.expert`), traffic and parked cars (:mod:`.traffic`), pedestrians
 (:mod:`.pedestrians`) and static street objects (:mod:`.street_objects`: cones, barriers,
 parked bicycles), most of them near the ego's drive (:mod:`.near_ego`), and simulates
 ``traffic.duration_s`` at 10 Hz (:mod:`.simulate`). Global frame: x east, y north, meters,
-radians. Deterministic: the only randomness is ``np.random.default_rng(seed)``.
+radians. Deterministic: the only randomness is ``np.random.default_rng(seed)``, and a second
+stream of the same seed that decides the traffic side: a share ``style.left_hand_share`` of the
+scenarios is reflected into left-hand traffic (:func:`ntt.scenario.mirror.mirror_scenario`) after
+the simulation, so a seed's town and drive are the same on either side.
 
 Validity guarantee: the simulation is built so that the ego never touches another agent (IDM
 gaps, junction reservations, yielding at crossings, gap acceptance for lane changes). As a last
@@ -18,6 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ntt.scenario.mirror import TRAFFIC_SIDES, mirror_scenario
 from ntt.scenario.procedural.boxes import box_corners, boxes_overlap
 from ntt.scenario.procedural.expert import EgoPlan, plan_ego
 from ntt.scenario.procedural.near_ego import ego_drive, start_xy
@@ -189,7 +193,7 @@ def generate_scenario(
         x.ped_enabled = keep[n_veh + n_park : n_veh + n_park + n_ped]
         resims += 1
     agents = _keep(agents, keep & ~hit)
-    return Scenario(
+    scenario = Scenario(
         scenario_id=f"procedural-{style.name}-{seed}",
         source="procedural",
         dt=cfg.dt,
@@ -197,5 +201,20 @@ def generate_scenario(
         agents=agents,
         ego=ego,
         route=Route(lanes=list(plan.lanes), polyline=plan.polyline),
-        meta={"style": style.name, "seed": int(seed), "resims": resims, "lane_changes": len(plan.lc_start)},
+        meta={
+            "style": style.name,
+            "seed": int(seed),
+            "resims": resims,
+            "lane_changes": len(plan.lc_start),
+            "traffic_side": TRAFFIC_SIDES[0],
+        },
     )
+    return mirror_scenario(scenario) if left_hand(seed, style) else scenario
+
+
+def left_hand(seed: int, style: TownStyle) -> bool:
+    """Whether scenario ``seed`` drives on the left: a draw of its own stream (seed, 1), so that the
+    share changes no other draw of the scenario."""
+    if not 0.0 <= style.left_hand_share <= 1.0:
+        raise ValueError(f"left_hand_share must be in [0, 1], got {style.left_hand_share}")
+    return bool(np.random.default_rng([seed, 1]).random() < style.left_hand_share)

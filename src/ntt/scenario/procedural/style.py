@@ -39,6 +39,9 @@ class TownStyle:
     sidewalk_offset: float = 1.5  # pedestrians walk this far beyond the curb (m)
     min_road_length: float = 20.0  # shortest road between two junction mouths (m)
     turn_prob: float = 0.75  # chance that the ego's destination is chosen to make it turn
+    # share of the towns that drive on the left (ntt.scenario.mirror: the right-hand town reflected;
+    # nuScenes: Singapore left, Boston right, about half each), drawn per seed apart from the town
+    left_hand_share: float = 0.5
 
     @classmethod
     def default(cls) -> TownStyle:
