@@ -73,3 +73,18 @@ def test_frames_round_trip_and_wrap():
     assert w.min() > -np.pi and w.max() <= np.pi
     np.testing.assert_allclose(np.cos(w), np.cos(np.linspace(-20, 20, 1001)), atol=1e-12)
     assert wrap_angle(-np.pi) == pytest.approx(np.pi)
+
+
+def test_project_points_distance_arc_length_and_side_by_hand():
+    import torch
+
+    from ntt.planning.polyline import project_points
+
+    path = torch.tensor([[[0.0, 0.0], [10.0, 0.0], [10.0, 10.0]]])  # along x, then a left turn up y
+    pts = torch.tensor([[[4.0, 2.0], [4.0, -3.0], [12.0, 6.0], [7.0, 5.0]]])
+    dist, along = project_points(path, pts)
+    torch.testing.assert_close(dist, torch.tensor([[2.0, 3.0, 2.0, 3.0]]))
+    torch.testing.assert_close(along, torch.tensor([[4.0, 4.0, 16.0, 15.0]]))
+    signed, _ = project_points(path, pts, signed=True)
+    # left of x: +; right of x: -; right of the +y leg (x > 10): -; left of it (inside the turn): +
+    torch.testing.assert_close(signed, torch.tensor([[2.0, -3.0, -2.0, 3.0]]))

@@ -137,6 +137,23 @@ def test_target_loss_skips_samples_without_3s_future_and_weights():
     assert TargetLoss()(outputs, _batch(2, gt, mask))["target"].item() == 0.0
 
 
+def test_target_offset_sub_term_hand_value():
+    # end point (9, 2.5): nearest candidate (10, 3) (not the masked (50, 0)), so the offset to learn
+    # is (-1, -0.5); predicted (-1.5, 1.0) there: smooth L1 (beta 1) 0.5^2 / 2 + (1.5 - 0.5) = 1.125.
+    # Sample 1 has no 3 s future (skipped); the others' offsets are never read.
+    outputs = _target_outputs()
+    offsets = torch.full((*outputs["target_candidates"].shape[:2], 2), 7.0)
+    label = (outputs["target_candidates"][0] == torch.tensor([10.0, 3.0])).all(-1).nonzero()[0, 0]
+    offsets[0, label] = torch.tensor([-1.5, 1.0])
+    gt = torch.zeros(2, 6, 2)
+    gt[0, -1] = torch.tensor([9.0, 2.5])
+    mask = torch.ones(2, 6, dtype=torch.bool)
+    mask[1, -1] = False
+    terms = TargetLoss(offset_weight=2.0)({**outputs, "target_offsets": offsets}, _batch(2, gt, mask))
+    assert terms["target_offset"].item() == pytest.approx(2.0 * 1.125, rel=1e-6)
+    assert "target_offset" not in TargetLoss()(outputs, _batch(2, gt, mask))  # a head without offsets
+
+
 def test_target_loss_needs_target_outputs():
     with pytest.raises(ValueError, match="target_candidates"):
         TargetLoss()({"plan": torch.zeros(1, 6, 2)}, _batch())

@@ -32,17 +32,26 @@ def _assert_same(fast: dict, slow: dict) -> None:
     assert fast.keys() == slow.keys()
     for key in ("target_candidates", "target_mask"):
         assert torch.equal(fast[key], slow[key]), key
-    for key in ("target_logits", "target_point", "plan"):
-        torch.testing.assert_close(fast[key], slow[key], rtol=1e-5, atol=1e-5)
+    for key in ("target_logits", "target_point", "plan", "target_offsets"):
+        if key in slow:
+            torch.testing.assert_close(fast[key], slow[key], rtol=1e-5, atol=1e-5)
 
 
 @pytest.mark.parametrize("use_ego_status", [False, True])
 @pytest.mark.parametrize(
-    "cls, kwargs", [(NTTPlanner, {}), (NTTPlanner, {"path_features": True}), (TargetEmbPlanner, {})]
+    "cls, kwargs",
+    [
+        (NTTPlanner, {}),
+        (NTTPlanner, {"path_features": True}),
+        (NTTPlanner, {"target_offsets": True}),
+        (NTTPlanner, {"signed_distance": True, "progress_prior": True}),  # reads the ego status
+        (TargetEmbPlanner, {}),
+    ],
 )
 def test_frozen_planner_matches_eager(cls, kwargs, use_ego_status):
     torch.manual_seed(0)
-    planner = cls(dim=D, num_heads=4, use_ego_status=use_ego_status, **kwargs)
+    ego_status = use_ego_status or kwargs.get("progress_prior", False)
+    planner = cls(dim=D, num_heads=4, use_ego_status=ego_status, **kwargs)
     fast = planner.frozen()
     assert not planner.training  # frozen() switches the planner to eval
     n_ts = set()

@@ -34,12 +34,26 @@ def test_target_head_follows_the_equations():
     f_1 = block.g_2(torch.cat([f, p[:, None].expand_as(f)], -1))  # F_1 = g_2(concat(F, P))
     f_2 = block.attn(f_1, scene, kv_mask=scene_mask)  # F_2 = CrossAttention(F_1, E_s)
     logits = head.g_3(torch.cat([p[:, None].expand_as(f_1), f_1, f_2], -1)).squeeze(-1)
-    out = head(cand, mask, p, scene, scene_mask)
+    out, offsets = head(cand, mask, p, scene, scene_mask)
+    assert offsets is None  # the paper's head: the target is a candidate
     torch.testing.assert_close(out[mask], logits[mask])
     assert (out[~mask] == torch.finfo(out.dtype).min).all()
     prob = out.softmax(-1)
     torch.testing.assert_close(prob.sum(-1), torch.ones(2))
     assert (prob[~mask] == 0).all()
+
+
+def test_target_offsets_are_a_linear_map_of_the_logits_hidden_layer():
+    torch.manual_seed(0)
+    head = TargetHead(D, H, offsets=True).eval()
+    cand, mask, p, scene, scene_mask = _inputs()
+    logits, offsets = head(cand, mask, p, scene, scene_mask)
+    f = head.g_1(cand / head.position_scale)
+    f_1, f_2 = head.blocks[0](f, p, scene, scene_mask)
+    hidden = head.g_3[0](torch.cat([p[:, None].expand_as(f_1), f_1, f_2], -1))
+    torch.testing.assert_close(offsets, head.g_off(hidden))
+    torch.testing.assert_close(logits[mask], head.g_3[1](hidden).squeeze(-1)[mask])
+    assert offsets.shape == (*cand.shape[:2], 2)
 
 
 @pytest.mark.parametrize("num_blocks", [1, 2])
@@ -48,8 +62,8 @@ def test_target_head_is_permutation_equivariant(num_blocks):
     head = TargetHead(D, H, num_blocks=num_blocks).eval()
     cand, mask, p, scene, scene_mask = _inputs()
     perm = torch.randperm(cand.shape[1])
-    out = head(cand, mask, p, scene, scene_mask)
-    out_perm = head(cand[:, perm], mask[:, perm], p, scene, scene_mask)
+    out = head(cand, mask, p, scene, scene_mask).logits
+    out_perm = head(cand[:, perm], mask[:, perm], p, scene, scene_mask).logits
     torch.testing.assert_close(out_perm, out[:, perm])
 
 
@@ -60,7 +74,7 @@ def test_masked_scene_tokens_are_ignored():
     changed = scene.clone()
     changed[0, -1] = 100.0  # masked token of sample 0
     torch.testing.assert_close(
-        head(cand, mask, p, changed, scene_mask), head(cand, mask, p, scene, scene_mask)
+        head(cand, mask, p, changed, scene_mask).logits, head(cand, mask, p, scene, scene_mask).logits
     )
 
 
@@ -116,7 +130,9 @@ def test_scene_kv_drops_an_all_valid_mask_only():
     assert scene_kv({"scene_tokens": tokens, "scene_mask": partial})[1] is partial
     head = TargetHead(D, H).eval()
     cand, mask, p, scene, _ = _inputs()
-    torch.testing.assert_close(head(cand, mask, p, scene, None), head(cand, mask, p, scene, full))
+    torch.testing.assert_close(
+        head(cand, mask, p, scene, None).logits, head(cand, mask, p, scene, full).logits
+    )
 
 
 def test_ntt_path_features_are_arc_length_and_distance_of_each_candidate():
@@ -135,3 +151,17 @@ def test_ntt_path_features_are_arc_length_and_distance_of_each_candidate():
         is None
     )
     assert planner.target_head.g_1[0].in_features == 4
+    signed = NTTPlanner(dim=D, num_heads=H, signed_distance=True, position_scale=10.0)
+    # the side: left of the path +, right -; on the path's line (behind its start) +
+    torch.testing.assert_close(
+        signed.candidate_features({"nav_path": path}, cand),
+        torch.tensor([[[2.0, 0.3], [0.0, 0.5], [5.0, -((10**2 + 4**2) ** 0.5) / 10]]]),
+    )
+    # LEAK (ego status): at 5 m/s the constant-speed progress over 3 s is 15 m
+    prior = NTTPlanner(dim=D, num_heads=H, progress_prior=True, use_ego_status=True, position_scale=10.0)
+    batch = {"nav_path": path, "ego_status": torch.tensor([[5.0, 0.0, 0.0]])}
+    along_minus_progress = prior.candidate_features(batch, cand)[..., 2]
+    torch.testing.assert_close(along_minus_progress, torch.tensor([[0.5, -1.5, 3.5]]))
+    assert prior.target_head.g_1[0].in_features == 5
+    with pytest.raises(ValueError, match="use_ego_status"):
+        NTTPlanner(dim=D, progress_prior=True)

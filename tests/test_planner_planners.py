@@ -92,6 +92,25 @@ def test_teacher_forcing_in_training_predicted_target_in_eval():
         torch.testing.assert_close(out["plan"], planner.completion(p, tokens, mask, used))
 
 
+def test_target_offsets_move_the_target_point_and_learn_from_their_own_term():
+    torch.manual_seed(0)
+    planner = NTTPlanner(dim=D, target_offsets=True, teacher_forcing=False).train()
+    scene, batch = _inputs()
+    out = planner(scene, batch)
+    cand, offsets = out["target_candidates"], out["target_offsets"]
+    assert offsets.shape == cand.shape
+    chosen = out["target_logits"].argmax(-1)
+    torch.testing.assert_close(out["target_point"], gather_points(cand + offsets, chosen))
+    p = planner.navigation(batch["nav_path"])
+    torch.testing.assert_close(  # completion is conditioned on the refined target
+        out["plan"], planner.completion(p, scene["scene_tokens"], scene["scene_mask"], out["target_point"])
+    )
+    PlanRegressionLoss()(out, batch)["plan_reg"].backward(retain_graph=True)
+    assert planner.target_head.g_off.weight.grad is None  # the plan loss does not move the offsets
+    TargetLoss()(out, batch)["target_offset"].backward()
+    assert planner.target_head.g_off.weight.grad.abs().sum() > 0
+
+
 def test_vad_command_selects_its_mode():
     torch.manual_seed(0)
     planner = VADPlanner(dim=D).eval()

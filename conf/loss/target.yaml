@@ -8,3 +8,4 @@ target:                         # term name
   mode: bce                     # bce (paper) | soft (cross-entropy, Gaussian label around the end point) | nll (DenseTNT)
   eps: 1.0e-6                   # probability clamp of log(1 - p)
   sigma: 1.0                    # width (m) of the soft label (mode soft)
+  offset_weight: 1.0            # smooth-L1 sub-term target_offset (with model.planner.target_offsets)

@@ -9,6 +9,8 @@ num_heads: 4                    # attention heads of every cross-attention
 num_blocks: 1                   # stacked target-head blocks ("stacked across stages")
 teacher_forcing: false          # completion trained on the predicted target, as at eval (chosen by the target search,
                                 # docs/results.md); true: on the GT-nearest candidate (DenseTNT)
+target_offsets: false           # regress a per-candidate offset added to the chosen target (TNT; false: the paper,
+                                # the target is a candidate)
 use_ego_status: false           # LEAK switch: add an MLP embedding of ego_status (speed, accel, yaw rate) to P
 position_scale: 30.0            # meters dividing positions fed to the perceptrons g_1, g_4, g_e
 num_steps: 6                    # k plan waypoints (0.5 s apart)

@@ -12,6 +12,11 @@ the label (a miss is > 2 m), so a near-miss is not penalised like a far one and 
 trains several scores; as sigma -> 0 it becomes ``nll``.
 All three are averaged over the samples with a valid 3 s future; samples without one are skipped
 (the term is 0 when no sample is valid). Returns ``{"target": weight * loss}``.
+
+With a head that regresses target offsets (outputs ``target_offsets`` (B, N_t, 2) m; TNT), the
+sub-term ``target_offset`` (times ``offset_weight``) is the smooth L1 (beta 1 m, summed over x
+and y) between the offset of the candidate nearest the end point and the end point minus that
+candidate, averaged over the same samples.
 """
 
 from __future__ import annotations
@@ -19,6 +24,7 @@ from __future__ import annotations
 from typing import Literal
 
 import torch
+import torch.nn.functional as F
 from torch import Tensor
 
 from ntt.losses.base import LossTerm
@@ -29,7 +35,8 @@ TARGET_KEYS = ("target_candidates", "target_logits", "target_mask")
 
 class TargetLoss(LossTerm):
     """Args: weight (default 1.0), mode ("soft" default | "bce" the paper | "nll"), eps: probability clamp
-    (1e-6), sigma: width (m) of the soft label (mode "soft", default 1.0)."""
+    (1e-6), sigma: width (m) of the soft label (mode "soft", default 1.0), offset_weight: weight of
+    the ``target_offset`` sub-term (default 1.0; computed when the outputs hold offsets)."""
 
     name = "target"
     MODES = ("bce", "nll", "soft")
@@ -40,6 +47,7 @@ class TargetLoss(LossTerm):
         mode: Literal["bce", "nll", "soft"] = "soft",
         eps: float = 1e-6,
         sigma: float = 1.0,
+        offset_weight: float = 1.0,
     ):
         super().__init__()
         if mode not in self.MODES:
@@ -47,6 +55,7 @@ class TargetLoss(LossTerm):
         if sigma <= 0:
             raise ValueError(f"TargetLoss sigma must be > 0, got {sigma}")
         self.weight, self.mode, self.eps, self.sigma = weight, mode, eps, sigma
+        self.offset_weight = offset_weight
 
     def forward(self, outputs: dict[str, Tensor], batch: dict[str, Tensor]) -> dict[str, Tensor]:
         missing = [k for k in TARGET_KEYS if k not in outputs]
@@ -56,12 +65,12 @@ class TargetLoss(LossTerm):
         logits = outputs["target_logits"].masked_fill(~mask, torch.finfo(outputs["target_logits"].dtype).min)
         end = batch["ego_future"][:, -1, :2]
         log_p = logits.log_softmax(dim=-1)
+        label = nearest_candidate(cand, mask, end)
         if self.mode == "soft":  # no one-hot label: every candidate weighted by its distance
             d2 = ((cand - end[:, None].to(cand)) ** 2).sum(-1)  # (B, N_t) m^2
             q = (-d2 / (2 * self.sigma**2)).masked_fill(~mask, torch.finfo(d2.dtype).min).softmax(dim=-1)
             per_sample = -(q * log_p.masked_fill(~mask, 0.0)).sum(dim=-1)
         else:
-            label = nearest_candidate(cand, mask, end)
             per_sample = -log_p.gather(1, label[:, None]).squeeze(1)
             if self.mode == "bce":
                 negative = mask.clone()
@@ -69,5 +78,12 @@ class TargetLoss(LossTerm):
                 log_not_p = torch.log1p(-log_p.exp().clamp(max=1.0 - self.eps))
                 per_sample = per_sample - torch.where(negative, log_not_p, 0.0).sum(dim=-1)
         valid = batch["ego_future_mask"][:, -1] & mask.any(dim=-1)
-        loss = torch.where(valid, per_sample, 0.0).sum() / valid.sum().clamp_min(1)
-        return {self.name: self.weight * loss}
+        count = valid.sum().clamp_min(1)
+        terms = {self.name: self.weight * torch.where(valid, per_sample, 0.0).sum() / count}
+        if outputs.get("target_offsets") is not None:
+            index = label[:, None, None].expand(-1, 1, 2)
+            chosen = cand.gather(1, index).squeeze(1)  # (B, 2) the candidate nearest the end point
+            offset = outputs["target_offsets"].gather(1, index).squeeze(1)
+            err = F.smooth_l1_loss(offset, (end.to(cand) - chosen), reduction="none", beta=1.0).sum(-1)
+            terms["target_offset"] = self.offset_weight * torch.where(valid, err, 0.0).sum() / count
+        return terms

@@ -42,9 +42,10 @@ def points_at(poly: Tensor, s: Tensor) -> Tensor:
     return start + t[..., None] * delta
 
 
-def project_points(poly: Tensor, points: Tensor) -> tuple[Tensor, Tensor]:
+def project_points(poly: Tensor, points: Tensor, signed: bool = False) -> tuple[Tensor, Tensor]:
     """(distance (B, K), arc length (B, K)) of the nearest point on ``poly`` (B, N, 2) to each of
-    ``points`` (B, K, 2) (m)."""
+    ``points`` (B, K, 2) (m). ``signed``: the distance is negative where the point lies right of
+    the nearest segment's direction (its cross product with the segment < 0), positive left."""
     check_polylines(poly)
     a, ab = poly[:, None, :-1], (poly[:, 1:] - poly[:, :-1])[:, None]  # (B, 1, N - 1, 2)
     ab2 = (ab**2).sum(-1)
@@ -53,6 +54,9 @@ def project_points(poly: Tensor, points: Tensor) -> tuple[Tensor, Tensor]:
     dist = (rel - t[..., None] * ab).norm(dim=-1)  # (B, K, N - 1)
     best, seg = dist.min(dim=-1, keepdim=True)
     along = arc_lengths(poly)[:, None, :-1] + t * ab2.sqrt()  # (B, K, N - 1)
+    if signed:
+        cross = ab[..., 0] * rel[..., 1] - ab[..., 1] * rel[..., 0]  # (B, K, N - 1)
+        best = torch.where(cross.gather(2, seg) < 0, -best, best)
     return best.squeeze(-1), along.gather(2, seg).squeeze(-1)
 
 

@@ -12,15 +12,30 @@ sample, :func:`ntt.model.planner.base.perceptron_of_concat`).
 "Stacked across stages" is read as ``num_blocks`` such blocks chained through F_2.
 g_1, g_2: single-layer perceptrons; g_3: two-layer MLP -> 1 logit per candidate, its last
 Linear without bias (the softmax is shift invariant: a bias there would never get a gradient).
+
+Target offsets (``offsets=True``; TNT's offset regression, not in the paper): a Linear on g_3's
+hidden layer also gives every candidate an offset (dx, dy) in meters, trained on the candidate
+nearest the ground-truth end point to reach it (:class:`ntt.losses.target_loss.TargetLoss`); the
+target point is then the chosen candidate plus its offset, no longer bound to the candidates'
+spacing.
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import torch
 from torch import Tensor, nn
 
 from ntt.model.layers import CrossAttention
 from ntt.model.planner.base import perceptron, perceptron_of_concat
+
+
+class TargetScores(NamedTuple):
+    """The target head's output: logits (B, N_t); offsets (B, N_t, 2) m, or None without them."""
+
+    logits: Tensor
+    offsets: Tensor | None
 
 
 class TargetBlock(nn.Module):
@@ -40,7 +55,7 @@ class TargetBlock(nn.Module):
 
 class TargetHead(nn.Module):
     """candidates (B, N_t, 2) m, mask (B, N_t), P (B, D), E_s (B, Q, D), E_s mask, extra features
-    (B, N_t, F_x) | None -> logits (B, N_t).
+    (B, N_t, F_x) | None -> :class:`TargetScores` (logits (B, N_t), offsets (B, N_t, 2) | None).
 
     Invalid candidates get the dtype's lowest logit (probability 0 after softmax, still finite).
 
@@ -48,6 +63,7 @@ class TargetHead(nn.Module):
         dim: D.  num_heads: attention heads.  num_blocks: stacked blocks (default 1).
         position_scale: meters dividing candidate positions before g_1 (default 30).
         extra_features: F_x per-candidate features appended to the position (default 0).
+        offsets: also regress a per-candidate offset (default False: the paper's head).
     """
 
     def __init__(
@@ -57,6 +73,7 @@ class TargetHead(nn.Module):
         num_blocks: int = 1,
         position_scale: float = 30.0,
         extra_features: int = 0,
+        offsets: bool = False,
     ):
         super().__init__()
         if num_blocks < 1:
@@ -65,6 +82,7 @@ class TargetHead(nn.Module):
         self.g_1 = perceptron(2 + extra_features, dim, norm=False)
         self.blocks = nn.ModuleList([TargetBlock(dim, num_heads) for _ in range(num_blocks)])
         self.g_3 = nn.Sequential(perceptron(3 * dim, dim), nn.Linear(dim, 1, bias=False))
+        self.g_off = nn.Linear(dim, 2) if offsets else None
 
     def forward(
         self,
@@ -74,7 +92,7 @@ class TargetHead(nn.Module):
         scene: Tensor,
         scene_mask: Tensor | None,
         extra: Tensor | None = None,
-    ) -> Tensor:
+    ) -> TargetScores:
         """``extra`` (B, N_t, F_x): the per-candidate features (None when F_x = 0)."""
         f_t = candidates / self.position_scale
         if self.extra_features:
@@ -84,5 +102,6 @@ class TargetHead(nn.Module):
         f = self.g_1(f_t)
         for block in self.blocks:
             f_1, f = block(f, p, scene, scene_mask)
-        logits = self.g_3[1](perceptron_of_concat(self.g_3[0], [p[:, None], f_1, f])).squeeze(-1)
-        return logits.masked_fill(~mask, torch.finfo(logits.dtype).min)
+        hidden = perceptron_of_concat(self.g_3[0], [p[:, None], f_1, f])
+        logits = self.g_3[1](hidden).squeeze(-1).masked_fill(~mask, torch.finfo(hidden.dtype).min)
+        return TargetScores(logits, None if self.g_off is None else self.g_off(hidden))
