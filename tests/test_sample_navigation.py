@@ -154,9 +154,30 @@ def test_search_continues_forward_from_the_last_match():
         None,
     )
     ego = np.array([21.0, 0.7])  # nearer to the way back (21, 1) than to the way out (20, 0)
-    _, whole = nav_path(nav, ego, 0.0, 10)
-    _, forward = nav_path(nav, ego, 0.0, 10, start=0, window=8)
-    assert nav.points[whole, 1] == pytest.approx(1.0) and nav.points[forward, 1] == pytest.approx(0.0)
+    _, forward = nav_path(nav, ego, np.pi, 10, start=0, window=8)  # facing the way back, yet ahead
+    _, whole = nav_path(nav, ego, np.pi, 10)
+    assert nav.points[forward, 1] == pytest.approx(0.0) and nav.points[whole, 1] == pytest.approx(1.0)
+
+
+def test_a_route_back_along_its_own_road_is_matched_the_way_the_ego_faces():
+    """Out along y = 0 and back 1 m beside it: both legs pass the ego; the way it faces decides."""
+    nav = build_navigation_route(
+        Route(lanes=[], polyline=np.array([[0.0, 0.0], [100.0, 0.0], [100.0, 1.0], [0.0, 1.0]])),
+        None,
+        NavConfig(noise=False, simplify_tolerance=0.01),
+        None,
+    )
+    ego = np.array([21.0, 0.7])  # nearer to the way back (21, 1) than to the way out (20, 0)
+    out, k = nav_path(nav, ego, 0.0, 10)  # heading east: the way out
+    assert nav.points[k, 1] == pytest.approx(0.0)
+    assert (np.diff(out[:, 0]) > 0).all()  # the path runs ahead of the ego, not behind it
+    back, k = nav_path(nav, ego, np.pi, 10)  # heading west: the way back
+    assert nav.points[k, 1] == pytest.approx(1.0) and (np.diff(back[:, 0]) > 0).all()
+    one_way = build_navigation_route(
+        Route(lanes=[], polyline=np.array([[0.0, 0.0], [100.0, 0.0]])), None, NavConfig(noise=False), None
+    )
+    _, k = nav_path(one_way, np.array([51.0, 0.5]), np.pi, 10)  # no point runs west: the nearest one
+    np.testing.assert_allclose(one_way.points[k], [50.0, 0.0])
 
 
 def test_too_short_route_is_a_data_error():

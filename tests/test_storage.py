@@ -275,3 +275,16 @@ def test_manifest_lists_the_scenarios_each_fallback_changed(tmp_path, caplog):
     assert m["fallbacks"]["agents_dropped_nonfinite"] == []
     assert "train: route_extended_m in 2 of 4 scenarios" in caplog.text
     assert read_manifest(tmp_path / "train")["fallbacks"] == m["fallbacks"]
+
+
+def test_a_new_builder_version_rebuilds_the_caches(tmp_path, monkeypatch):
+    from hydra import compose, initialize_config_dir
+
+    import ntt.data.splits as splits
+    from ntt.paths import conf_dir
+
+    with initialize_config_dir(config_dir=str(conf_dir()), version_base="1.3"):
+        cfg = splits.plain_config(compose(config_name="data", overrides=[f"paths.data_dir={tmp_path}"]).data)
+    before, folder = splits.split_plan(cfg, "val").identity, splits.dataset_dir(cfg)
+    monkeypatch.setattr(splits, "BUILDER_VERSION", splits.BUILDER_VERSION + 1)
+    assert splits.split_plan(cfg, "val").identity != before and splits.dataset_dir(cfg) != folder

@@ -35,6 +35,11 @@ from ntt.scenario.sources import (
 )
 
 SPLITS = ("train", "val", "test")
+# The version of the code that turns a data config into samples (the scenario sources and the
+# sample builder), part of every split's identity: bump it with a change of that code that alters
+# what a split holds for the same config, so that caches built before are rebuilt, not reused.
+# 2: left-hand towns; the navigation path matched the way the ego faces.
+BUILDER_VERSION = 2
 
 
 # The fallbacks of validation (ntt.scenario.validate) a split's manifest lists per scenario.
@@ -124,6 +129,7 @@ def split_plan(cfg: Mapping, split: str) -> SplitPlan:
         "sample": _jsonable(sample_cfg),
         "skip_bad": bool(cfg.get("skip_bad", False)),
         "ntt_version": ntt.__version__,
+        "builder": BUILDER_VERSION,
     }
     return SplitPlan(split, jobs, sample_cfg, identity, skip_bad=bool(cfg.get("skip_bad", False)))
 
@@ -136,6 +142,7 @@ def dataset_dir(cfg: Mapping) -> Path:
     cfg = plain_config(cfg)
     world = {k: v for k, v in cfg.items() if k in ("source", "traffic", "sample", "dir", "reader")}
     world["sample"] = _jsonable(sample_config(cfg))
+    world["builder"] = BUILDER_VERSION
     if cfg.get("source") == "procedural":
         world["styles"] = {s: _jsonable(town_style(cfg, s)) for s in SPLITS}
     return Path(cfg["cache_root"]) / f"{cfg['name']}-{config_hash(world)[:8]}"

@@ -20,8 +20,11 @@ scenario (:func:`build_navigation_route`), as a routing service answers once per
 3. Resampled at ``spacing`` (5 m) along the arc from its start.
 
 Per frame, :func:`nav_path` takes the route point nearest the ego centre (searching the whole
-route on the first frame, then from the last match up to ``search_ahead`` m further) and the
-next m points, in the ego frame; past the route end it continues linearly along the last
+route on the first frame, then from the last match up to ``search_ahead`` m further) among the
+points where the route runs within 90 deg of the ego's heading (a route that comes back along a
+road it took, on the road-level path, passes the same place in both directions: the way the ego
+faces is the one it is on; any point when none runs that way) and the next m points, in the ego
+frame; past the route end it continues linearly along the last
 segment at the same spacing.
 
 :func:`reroute` makes the navigation route of another path that shares the road-level path of
@@ -186,10 +189,15 @@ def nav_path(
 ) -> tuple[np.ndarray, int]:
     """P_navi (num_points + 1, 2) in the ego frame of pose (origin, yaw), and the index of its
     start point: the route point nearest ``origin`` among indices [start, start + window]
-    (whole route from ``start`` when ``window`` is None)."""
+    (whole route from ``start`` when ``window`` is None) where the route runs within 90 deg of
+    ``yaw`` (any of them if it runs that way at none)."""
     pts = nav.points
     stop = len(pts) if window is None else min(len(pts), start + window + 1)
-    k = start + int(np.argmin(np.linalg.norm(pts[start:stop] - origin, axis=1)))
+    direction = np.diff(pts, axis=0)
+    direction = np.concatenate([direction, direction[-1:]])[start:stop]  # the last point: its segment's
+    along = direction @ np.array([np.cos(yaw), np.sin(yaw)]) > 0
+    dist = np.linalg.norm(pts[start:stop] - origin, axis=1)
+    k = start + int(np.argmin(np.where(along, dist, np.inf) if along.any() else dist))
     return nav_path_from(nav, k, origin, yaw, num_points), k
 
 
