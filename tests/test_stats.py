@@ -77,6 +77,7 @@ def test_split_stats_by_hand(hand_split):
     # offsets (left +): 2, -1.5, 3, and -2 (the ego 2 m on the right of a path heading -x)
     assert st["nav_offset"] == pytest.approx({"p10": -1.85, "p50": 0.25, "p90": 2.7}, abs=1e-6)
     assert st["left_of_nav_fraction"] == 0.5
+    assert st["nav_backward_fraction"] == 0.25  # the path heading -x
     assert st["nav_error_mean_abs"] == pytest.approx({"lateral_bias": 2.0, "shift": 2.0, "jitter": 0.3})
     assert st["skipped"] == 0
 

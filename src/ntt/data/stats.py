@@ -9,8 +9,9 @@ p50 / p90 / p95 / max and the share of stopped samples, below :data:`STOPPED_SPE
 acceleration over the last second of history; lateral acceleration speed x yaw rate), the lane
 spacing at the ego (see :func:`lane_spacing`), the ego's side of the navigation path (see
 :func:`nav_offset`: the road-level path runs along the road centre, so the ego keeps to the right
-of it in right-hand traffic and to the left in left-hand traffic) and the navigation-path error
-applied (mean |lateral bias|, |longitudinal shift|, RMS jitter, m).
+of it in right-hand traffic and to the left in left-hand traffic), the share of navigation paths
+that end behind their start (x, ego frame: a path matched against the drive) and the
+navigation-path error applied (mean |lateral bias|, |longitudinal shift|, RMS jitter, m).
 """
 
 from __future__ import annotations
@@ -61,7 +62,8 @@ def split_stats(split_dir: str | Path, verify: bool = True) -> dict:
     spacing = [lane_spacing(s["map_points"], s["map_class"], s[offsets_key("map")]) for s in shards]
     spacing = np.concatenate(spacing) if shards else np.zeros(0)
     measured = spacing[np.isfinite(spacing)]
-    offset = nav_offset(column("nav_path").reshape(len(status), -1, 2))
+    nav = column("nav_path").reshape(len(status), -1, 2)
+    offset = nav_offset(nav)
     return {
         "split": manifest.get("split", split_dir.name),
         "scenarios": manifest["num_scenarios"],
@@ -83,6 +85,7 @@ def split_stats(split_dir: str | Path, verify: bool = True) -> dict:
         "lane_spacing": {"measured": len(measured), **_summary(measured, SPACING_KEYS)},
         "nav_offset": _summary(offset, NAV_OFFSET_KEYS),
         "left_of_nav_fraction": _mean(offset > 0),
+        "nav_backward_fraction": _mean(nav[:, -1, 0] < nav[:, 0, 0]) if len(nav) else None,
         "nav_error_mean_abs": {n: _mean(np.abs(nav_error[:, i])) for i, n in enumerate(NAV_ERRORS)},
         "skipped": len(manifest.get("skipped", [])),
     }
@@ -182,6 +185,7 @@ def stats_rows(stats: Sequence[dict]) -> tuple[list[str], list[list[str]]]:
         *[(f"ego offset from the nav path (left +) {k} (m)", lambda s, k=k: s["nav_offset"][k])
           for k in NAV_OFFSET_KEYS],
         ("ego left of the nav path (fraction)", lambda s: s["left_of_nav_fraction"]),
+        ("nav path ending behind its start (fraction)", lambda s: s["nav_backward_fraction"]),
         *[(f"nav error |{n}| mean (m)", lambda s, n=n: s["nav_error_mean_abs"][n]) for n in NAV_ERRORS],
         ("skipped scenarios", lambda s: s["skipped"]),
     ):  # fmt: skip
