@@ -6,13 +6,13 @@
 #   ntt-train experiment=quickstart init_from=logs/train/quickstart_perception_seed0/checkpoints/last.ckpt
 defaults:                       # composition order (later entries override earlier ones)
   - quickstart_perception         # the shared quickstart keys (conf/experiment/quickstart_perception.yaml)
-  - override /model/planner: ntt  # conf/model/planner/ntt.yaml
+  - override /model/planner: ntt_progress  # NTT + the progress prior, LEAK (conf/model/planner/ntt_progress.yaml)
   - override /stage: e2e          # all loss groups; best checkpoint by val/all/l2_stp3_avg
 
 name: quickstart                  # run dir: logs/train/quickstart_seed<seed>
 init_from: null                   # from scratch unless given (the script passes the stage-1 last.ckpt)
 model:                          # model keys (conf/model)
-  planner:                      # conf/model/planner/ntt.yaml
+  planner:                      # conf/model/planner (ntt_progress.yaml)
     use_ego_status: true          # LEAK switch ON (ego speed, acceleration, yaw rate at t0; "Is Ego Status All
                                   # You Need?"): the same past ego motion the const_vel reference reads. The
                                   # sensor raster is drawn in the t0 ego frame, so without it the model cannot

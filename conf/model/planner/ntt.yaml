@@ -8,7 +8,8 @@ dim: ${model.dim}               # token width D (conf/model/default.yaml: one va
 num_heads: 4                    # attention heads of every cross-attention
 path_features: true             # target head also reads each candidate's arc length along / distance from the nav path (false: the
                                 # paper, positions only; quickstart, one seed: test target miss 48 -> 39 % with the deformable decoders)
-signed_distance: false          # the path feature's distance carries its side (+ left of the path); false: unsigned
+signed_distance: true           # the path feature's distance carries its side (+ left of the path; false: unsigned): left-hand
+                                # towns put the ego left of the path (quickstart test target miss: unsigned 41.7 %, signed 38.8 / 37.0 %, 2 seeds)
 progress_prior: false           # LEAK (ego status): also each candidate's arc length minus the constant-speed progress v * 3 s
                                 # (needs path_features and use_ego_status)
 p_ego: path_start               # p_ego of P = maxpool(F^2) + g_e(p_ego): path_start (ego relative to the path start) | origin (paper literal, zeros)
