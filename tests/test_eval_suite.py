@@ -86,6 +86,9 @@ def _individual(outputs, batch):
                 batch["exit_lanes"],
                 batch["exit_lane_exit"],
                 batch["exit_lane_mask"],
+                None,
+                None,
+                gt,
             ),
         ),
         (

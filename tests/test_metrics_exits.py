@@ -1,4 +1,5 @@
-"""Exit metrics on hand-made plans and exit lanes: the plan's exit, exit_match, exit_swap_follow."""
+"""Exit metrics on hand-made plans and exit lanes: the plan's exit, exit_match, exit_match_decided,
+exit_swap_follow."""
 
 from __future__ import annotations
 
@@ -94,3 +95,23 @@ def test_exit_swap_follow_is_the_share_of_swapped_samples_in_the_swapped_exit():
     assert out["exit_swap_follow"] == pytest.approx(50.0) and out["exit_match"] == pytest.approx(200.0 / 3)
     with pytest.raises(ValueError, match="radius"):
         ExitMatch(radius_m=0.0)
+
+
+def test_exit_match_decided_leaves_out_the_samples_whose_gt_ends_before_the_exits_part():
+    # GT: sample 0 in the straight exit, 1 in the left one (cannot happen on a route, but the rule
+    # is per sample), 2 before the exits part (10.5 m: every lane within 1 m), 3 straight again.
+    # plans: 0 straight (match), 1 straight, 2 straight (counted by exit_match only), 3 left (miss)
+    gt = plans((40.0, 0.0), (20.0, 25.0), (10.5, 0.0), (50.0, 0.5))
+    metric = ExitMatch()
+    metric.update(plans((40.0, 0.3), (40.0, 0.0), (40.0, 0.0), (20.0, 25.0)), *batch(4), gt=gt)
+    out = metric.compute()
+    assert out["exit_match"] == pytest.approx(75.0)
+    assert out["exit_match_decided"] == pytest.approx(50.0)  # samples 0 and 3: one match
+    metric.reset()
+    metric.update(gt, *batch(4), gt=gt)  # the GT scores 100 % on its own decided samples
+    assert metric.compute()["exit_match_decided"] == pytest.approx(100.0)
+    metric.reset()
+    metric.update(plans((40.0, 0.0)), *batch(1))  # no GT given: no key
+    assert "exit_match_decided" not in metric.compute()
+    metric.update(plans((40.0, 0.0)), *batch(1), gt=plans((10.5, 0.0)))  # no decided sample: NaN
+    assert math.isnan(metric.compute()["exit_match_decided"])

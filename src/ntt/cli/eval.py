@@ -44,6 +44,7 @@ MAIN += [
     Column("col_vad_avg", "col vad avg (%)"),
     Column("l2_uniad_avg", "L2@t avg (m)"),
     Column("exit_match", "exit match (%)", digits=1),
+    Column("exit_match_decided", "exit match, GT decided (%)", digits=1),
     Column("exit_swap_follow", "exit swap follow (%)", digits=1),
     Column("n", "samples", digits=0),
 ]

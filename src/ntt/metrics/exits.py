@@ -12,6 +12,10 @@ Keys (only samples with a full 3 s future count, as for the planning metrics):
 
 * ``exit_match`` (%): of the decision samples, those whose plan exit is the route's (exit 0);
 * ``exit_none`` (%): of the decision samples, those whose plan ends in no exit;
+* ``exit_match_decided`` (%): of the decision samples whose ground-truth 3 s end point lies in
+  the route's exit by the same rule, those whose plan exit is the route's: ``exit_match`` without
+  the samples where even the GT ends before the exits part (derived from the GT future: an
+  evaluation subset, never a model input). Only when ``update`` gets the GT (``gt``);
 * ``exit_swap_follow`` (%): of the decision samples whose navigation path was swapped for
   another exit's (``nav_exit`` (B,) int64 > 0, :func:`ntt.evaluation.nav_perturb.swap_exit`),
   those whose plan exit is the swapped-in exit; only where a path was swapped (the key is left
@@ -50,9 +54,10 @@ def plan_exits(
 
 
 class ExitMatch(Metric):
-    """``exit_match``, ``exit_none``, ``exit_swap_follow`` (%). ``update(plan (B, 6, 2), gt_mask
-    (B, 6), decision (B,) bool, exit_lanes (B, K, P, 2), exit_lane_exit (B, K), exit_lane_mask
-    (B, K), nav_exit (B,) int64 | None (None: every path is the route's), where (B,) | None)``."""
+    """``exit_match``, ``exit_none``, ``exit_match_decided``, ``exit_swap_follow`` (%).
+    ``update(plan (B, 6, 2), gt_mask (B, 6), decision (B,) bool, exit_lanes (B, K, P, 2),
+    exit_lane_exit (B, K), exit_lane_mask (B, K), nav_exit (B,) int64 | None (None: every path is
+    the route's), where (B,) | None, gt (B, 6, >= 2) | None (None: no exit_match_decided))``."""
 
     full_state_update = False
 
@@ -61,7 +66,9 @@ class ExitMatch(Metric):
         if radius_m <= 0 or separation_m < 0:
             raise ValueError(f"exit radius must be > 0 and separation >= 0 m, got {radius_m}, {separation_m}")
         self.radius_m, self.separation_m = radius_m, separation_m
-        for name in ("matches", "nones", "count", "follows", "swapped"):
+        states = ("matches", "nones", "count", "follows", "swapped")
+        states += ("decided_matches", "decided", "gt_updates")
+        for name in states:
             self.add_state(name, default=torch.zeros((), dtype=torch.float64), dist_reduce_fx="sum")
 
     def update(
@@ -74,16 +81,17 @@ class ExitMatch(Metric):
         exit_lane_mask: Tensor,
         nav_exit: Tensor | None = None,
         where: Tensor | None = None,
+        gt: Tensor | None = None,
     ) -> None:
         keep = full_future(gt_mask, where) & decision.bool()
-        exits = plan_exits(
-            plan[keep, -1, :2],
-            exit_lanes[keep],
-            exit_lane_exit[keep],
-            exit_lane_mask[keep],
-            self.radius_m,
-            self.separation_m,
-        )
+        lanes = (exit_lanes[keep], exit_lane_exit[keep], exit_lane_mask[keep])
+        lanes += (self.radius_m, self.separation_m)
+        exits = plan_exits(plan[keep, -1, :2], *lanes)
+        if gt is not None:
+            decided = plan_exits(gt[keep, -1, :2], *lanes) == 0
+            self.decided += decided.sum()
+            self.decided_matches += (decided & (exits == 0)).sum()
+            self.gt_updates += 1
         shown = torch.zeros_like(exits) if nav_exit is None else nav_exit[keep].long()
         self.matches += (exits == 0).sum()
         self.nones += (exits == NONE).sum()
@@ -97,6 +105,9 @@ class ExitMatch(Metric):
             "exit_match": (100.0 * self.matches / c).float(),
             "exit_none": (100.0 * self.nones / c).float(),
         }
+        if self.gt_updates > 0:
+            d = torch.where(self.decided > 0, self.decided, torch.nan)
+            out["exit_match_decided"] = (100.0 * self.decided_matches / d).float()
         if self.swapped > 0:
             out["exit_swap_follow"] = (100.0 * self.follows / self.swapped).float()
         return out

@@ -16,9 +16,9 @@ same values as one instance per subset fed ``where``). ``compute()`` gives pytho
   against ``reference_nav``: the CLEAN navigation path);
 * ``target_err`` / ``target_miss`` (:class:`~ntt.metrics.target.TargetError`) when the outputs
   have ``target_point``;
-* ``exit_match`` / ``exit_none`` (:class:`~ntt.metrics.exits.ExitMatch`, over the subset's
-  decision samples) when the batch has the exit keys (``exit_lanes``), and ``exit_swap_follow``
-  where a navigation path was swapped for another exit's (``batch['nav_exit']``);
+* ``exit_match`` / ``exit_none`` / ``exit_match_decided`` (:class:`~ntt.metrics.exits.ExitMatch`,
+  over the subset's decision samples) when the batch has the exit keys (``exit_lanes``), and
+  ``exit_swap_follow`` where a navigation path was swapped for another exit's (``batch['nav_exit']``);
 * with ``perception=True``: the already-named keys of MapAP, DetectionAP and MotionMetrics;
 * ``n``: the subset's samples counted by the planning metrics (those with a full 3 s future).
 
@@ -194,7 +194,7 @@ class EvalSuite(nn.Module):
             if self.target and "target_point" in outputs:
                 g["target"].update(outputs["target_point"], gt, gt_mask, where)
             if exits is not None:
-                g["exit"].update(plan, gt_mask, *exits, batch.get("nav_exit"), where)
+                g["exit"].update(plan, gt_mask, *exits, batch.get("nav_exit"), where, gt)
 
     def _update_perception(
         self, outputs: Mapping[str, Tensor], batch: Mapping[str, Tensor], subsets: Tensor
