@@ -15,7 +15,8 @@ What it does (each step resumes: a rerun skips finished trainings and evaluation
  5. the navigation-robustness sweep (ntt, target_cmd, vad, nav_follow) with plots;
  6. pictures (ntt-viz: ntt vs vad side by side, worst samples);
  and writes ``results/<preset>/``: tables.md (Tables 1-3, subsets, real scenes), robustness.md
- + nav_robustness.png, raw_metrics.csv (every value), times.md (wall time per step), findings.md.
+ + nav_robustness.png, raw_metrics.csv (every value), times.md (wall time per step), findings.md
+ (the findings with paired differences and their bootstrap intervals, docs/metrics.md).
 
 **Ego status (LEAK)**: by default every learned planner gets the ego status (speed,
 acceleration, yaw rate; ``model.planner.use_ego_status=true``), as VAD's BEV encoder does through
@@ -37,6 +38,7 @@ import hydra
 from hydra import compose, initialize_config_dir
 
 from ntt.evaluation.loading import load_module
+from ntt.evaluation.paired import paired_table
 from ntt.evaluation.robustness import METRICS, perturbation_grid, plot_robustness, robustness_table
 from ntt.evaluation.runner import MODEL, evaluate, evaluate_perturbations
 from ntt.evaluation.tables import (
@@ -134,6 +136,9 @@ def save_eval(path: Path, result) -> dict:
     """Write an EvalResult's metrics (model, const_vel) and cost as JSON at ``path``."""
     out = {"metrics": result.metrics[MODEL], "const_vel": result.metrics.get("const_vel", {})}
     out.update(samples=result.samples, seconds=result.seconds)
+    out["scores"] = {
+        k: v.tolist() for k, v in result.scores.get(MODEL, {}).items()
+    }  # per sample (paired CIs)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(out, indent=1))
     return out
@@ -204,6 +209,7 @@ def main() -> None:
     models.update({(p, None): stage1_ckpt for p in RULE_BASED})
     test_dm = data_module(["experiment=perception", f"budget={budget}"])
     runs: dict[str, dict[str, list[dict]]] = {"test": {}}
+    per_sample: dict[str, dict[str, list[dict]]] = {}  # dataset -> planner -> per-seed scores
     records = []
 
     def eval_model(dataset: str, planner: str, seed, ckpt: Path, loader) -> dict:
@@ -211,9 +217,12 @@ def main() -> None:
         swap = planner if planner in RULE_BASED else None
         res = cached_eval(
             raw / f"{key}.json",
-            lambda: evaluate(load_module(ckpt, planner=swap)[0], loader, EvalSuite(), description=key),
+            lambda: evaluate(
+                load_module(ckpt, planner=swap)[0], loader, EvalSuite(), description=key, per_sample=True
+            ),
         )
         runs.setdefault(dataset, {}).setdefault(planner, []).append(res["metrics"])
+        per_sample.setdefault(dataset, {}).setdefault(planner, []).append(res.get("scores", {}))
         records.append(
             {
                 "dataset": dataset,
@@ -286,7 +295,7 @@ def main() -> None:
     figures(models, seeds, out / "figures")
     clock.step("figures", t0)
 
-    write_tables(out, runs, preset_name, args.ego_status, seeds)
+    write_tables(out, runs, per_sample, preset_name, args.ego_status, seeds)
     write_long_csv(
         out / "raw_metrics.csv", [{k: ("" if v is None else v) for k, v in r.items()} for r in records]
     )
@@ -365,8 +374,19 @@ def figures(models, seeds, out: Path) -> None:
     subprocess.run([sys.executable, "-m", "ntt.cli.viz", *args], check=True, cwd=REPO_ROOT)
 
 
-def findings(runs) -> str:
-    """findings.md: the paper's two findings checked on the numbers (means over seeds), per data set."""
+PAIRED = [  # (A, B, subset, score) rows of the paired differences in findings.md
+    *[("ntt", "no_target", subset, score) for subset in ("all", "turning") for score in ("col_rate", "l2")],
+    *[
+        (a, b, subset, "l2")
+        for subset in ("turning", "decision")
+        for a, b in (("ntt", "target_emb"), ("target_emb", "target_cmd"))
+    ],
+]
+
+
+def findings(runs, per_sample) -> str:
+    """findings.md: the paper's two findings checked on the numbers (means over seeds), per data set,
+    with the paired differences and their bootstrap intervals over samples and seeds."""
 
     def m(dataset: str, planner: str, key: str) -> float:
         return mean_std([r.get(key, math.nan) for r in runs.get(dataset, {}).get(planner, [])])[0]
@@ -393,10 +413,19 @@ def findings(runs) -> str:
             f"command {turn['target_cmd']:.3f} m: path < embedding < command "
             f"**{'holds' if holds else 'does not hold'}**\n"
         )
+        if dataset in per_sample:
+            lines += [
+                "\nPaired differences A - B on the same samples (mean over seeds per sample; 95 % "
+                "percentile interval of 2,000 bootstrap resamples of the samples and, independently "
+                "for A and B, of the seeds: ntt.evaluation.paired). (a) asks for ntt lower on "
+                "collision at no worse L2, (b) for ntt < target_emb < target_cmd on turning and "
+                "decision L2.\n\n",
+                paired_table(per_sample[dataset], PAIRED),
+            ]
     return "".join(lines)
 
 
-def write_tables(out: Path, runs, preset: str, ego_status: str, seeds) -> None:
+def write_tables(out: Path, runs, per_sample, preset: str, ego_status: str, seeds) -> None:
     """tables.md: Tables 1-3 and the subset breakdown per data set."""
     order = ["const_vel", "nav_follow", "ego_mlp", "vad", "no_target", "target_emb", "target_cmd", "ntt"]
     titles = {
@@ -432,7 +461,7 @@ def write_tables(out: Path, runs, preset: str, ego_status: str, seeds) -> None:
         lines += ["\n## Subsets: L2 avg (m, stp3)\n\n", subset_table(rows, "l2_stp3_avg", SUBSETS)]
         lines += ["\n## Subsets: collision avg (%, vad)\n\n", subset_table(rows, "col_vad_avg", SUBSETS)]
     (out / "tables.md").write_text("".join(lines))
-    (out / "findings.md").write_text(findings(runs))
+    (out / "findings.md").write_text(findings(runs, per_sample))
     print((out / "findings.md").read_text())
     print((out / "tables.md").read_text())
 

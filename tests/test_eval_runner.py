@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 import hydra
+import numpy as np
 import pytest
 import torch
 from tiny_run import compose_train
@@ -92,3 +93,22 @@ def test_one_pass_over_perturbations_equals_separate_passes(setup):
         for name in alone.metrics:
             assert not _same(alone.metrics[name], result.metrics[name]), (p, name)
     assert joint[0].metrics[MODEL]["all/l2_stp3_avg"] != joint[1].metrics[MODEL]["all/l2_stp3_avg"]
+
+
+def test_per_sample_scores_average_to_the_suites_metrics(setup):
+    cfg, module, dm = setup
+    suite = EvalSuite(perception=False)
+    res = evaluate(module, _loader(cfg, 3, 0), suite, progress=False, per_sample=True)
+    assert set(res.scores) == {MODEL, "const_vel"}
+    for name, scores in res.scores.items():
+        n = len(dm.datasets["test"])
+        assert all(v.shape == (n,) for v in scores.values()) and scores["in_all"].all()
+        for subset in ("all", "turning", "straight"):
+            where = scores[f"in_{subset}"]
+            for key, metric, scale in (("l2", "l2_stp3_3s", 1.0), ("col_rate", "col_box_3s", 100.0)):
+                values = scores[key][where & np.isfinite(scores[key])]
+                mean = scale * values.mean() if values.size else math.nan
+                expected = res.metrics[name][f"{subset}/{metric}"]
+                np.testing.assert_allclose(mean, expected, rtol=1e-5, atol=1e-9, equal_nan=True)
+        assert np.isfinite(scores["l2"]).sum() == res.metrics[name]["all/n"] > 0
+    assert evaluate(module, _loader(cfg, 3, 0), suite, progress=False).scores == {}

@@ -146,14 +146,20 @@ def test_padding_past_the_route_end_continues_the_last_segment():
     np.testing.assert_allclose(path[:, 1], 0.0)
 
 
-def test_search_continues_forward_from_the_last_match():
+def out_and_back():
+    """A route out along y = 0 and back along y = 1, and an ego at (21, 0.7): nearer to the way back
+    (21, 1) than to the way out (20, 0)."""
     nav = build_navigation_route(
         Route(lanes=[], polyline=np.array([[0.0, 0.0], [100.0, 0.0], [100.0, 1.0], [0.0, 1.0]])),
         None,
         NavConfig(noise=False, simplify_tolerance=0.01),
         None,
     )
-    ego = np.array([21.0, 0.7])  # nearer to the way back (21, 1) than to the way out (20, 0)
+    return nav, np.array([21.0, 0.7])
+
+
+def test_search_continues_forward_from_the_last_match():
+    nav, ego = out_and_back()
     _, forward = nav_path(nav, ego, np.pi, 10, start=0, window=8)  # facing the way back, yet ahead
     _, whole = nav_path(nav, ego, np.pi, 10)
     assert nav.points[forward, 1] == pytest.approx(0.0) and nav.points[whole, 1] == pytest.approx(1.0)
@@ -161,13 +167,7 @@ def test_search_continues_forward_from_the_last_match():
 
 def test_a_route_back_along_its_own_road_is_matched_the_way_the_ego_faces():
     """Out along y = 0 and back 1 m beside it: both legs pass the ego; the way it faces decides."""
-    nav = build_navigation_route(
-        Route(lanes=[], polyline=np.array([[0.0, 0.0], [100.0, 0.0], [100.0, 1.0], [0.0, 1.0]])),
-        None,
-        NavConfig(noise=False, simplify_tolerance=0.01),
-        None,
-    )
-    ego = np.array([21.0, 0.7])  # nearer to the way back (21, 1) than to the way out (20, 0)
+    nav, ego = out_and_back()
     out, k = nav_path(nav, ego, 0.0, 10)  # heading east: the way out
     assert nav.points[k, 1] == pytest.approx(0.0)
     assert (np.diff(out[:, 0]) > 0).all()  # the path runs ahead of the ego, not behind it

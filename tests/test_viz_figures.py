@@ -15,11 +15,12 @@ from planner_scene import class_logits, fake_scene
 from torch.utils.data import DataLoader
 
 from ntt.lit.logging import draw_bev, figure_to_array
+from ntt.metrics.per_sample import sample_scores
 from ntt.metrics.planning import PlanCollision, PlanL2
 from ntt.viz.draw import new_figure, to_picture
 from ntt.viz.figures import draw_plan_figure, plan_figure, side_by_side, worst_grid
 from ntt.viz.layers import top_candidates
-from ntt.viz.selection import sample_scores, score_loader, worst_indices
+from ntt.viz.selection import score_loader, worst_indices
 
 B, Q_M, Q_A, N_T = 2, 6, 5, 8
 

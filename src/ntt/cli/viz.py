@@ -30,12 +30,12 @@ from rich.progress import track
 
 from ntt.cli.errors import ntt_main
 from ntt.evaluation.loading import load_module
+from ntt.metrics.per_sample import sample_scores
 from ntt.viz.figures import plan_figure, side_by_side, worst_grid
 from ntt.viz.selection import (
     SampleScores,
     gather_samples,
     run_samples,
-    sample_scores,
     score_loader,
     worst_indices,
 )

@@ -10,20 +10,29 @@ judged against the CLEAN path. Besides the model, each evaluation scores the ref
 Several perturbations in one pass (:func:`evaluate_perturbations`): the scene (encoder, map and
 agent decoders) does not read the navigation path, so it is computed once per batch and only the
 planner runs per perturbation (tested equal to separate passes).
+
+With ``per_sample=True`` the result also keeps each plan's per-sample scores
+(:func:`ntt.metrics.per_sample.sample_scores` with the suite's ego box: ``l2``, ``col_rate``) and
+each sample's subset membership (``in_<subset>`` for the suite's subsets; ``turning`` and the
+command subsets are LEAK, from the GT future: selection only), in loader order, for paired
+comparisons (:mod:`ntt.evaluation.paired`).
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
+import numpy as np
 import torch
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 from torch import Tensor, nn
 
 from ntt.data.dataset import raster_to_float
 from ntt.evaluation.nav_perturb import NavPerturbation, perturb_batch
+from ntt.metrics.per_sample import sample_scores
+from ntt.metrics.subsets import subset_masks
 from ntt.metrics.suite import EvalSuite
 from ntt.model.ntt_model import NTTModel
 from ntt.planning import CONST_VEL, REFERENCE_PLANS
@@ -38,6 +47,7 @@ class EvalResult:
     metrics: dict[str, dict[str, float]]  # MODEL / reference name -> metrics
     samples: int  # samples evaluated
     seconds: float  # wall time of the loop (loading + model + metrics; shared by a joint pass)
+    scores: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)  # per_sample: name -> key -> (N,)
 
     @property
     def samples_per_s(self) -> float:
@@ -65,6 +75,18 @@ def _outputs(module: nn.Module, batches: list[dict[str, Tensor]]) -> list[dict[s
     return [{**scene, **model.planner(dict(scene), b)} for b in batches]
 
 
+def _scores(plan: Tensor, batch: dict[str, Tensor], suite: EvalSuite) -> dict[str, Tensor]:
+    """Per-sample ``l2`` / ``col_rate`` (B,) of ``plan`` (B, k, 2) and ``in_<subset>`` (B,) bool."""
+    c = suite.config
+    s = sample_scores(plan, batch, c["ego_length"], c["ego_width"], c["min_step"])
+    masks = subset_masks(batch, suite.subsets)
+    return {"l2": s["l2"], "col_rate": s["col_rate"], **{f"in_{k}": v for k, v in masks.items()}}
+
+
+def _stack(parts: list[dict[str, Tensor]]) -> dict[str, np.ndarray]:
+    return {k: torch.cat([p[k] for p in parts]).cpu().numpy() for k in parts[0]} if parts else {}
+
+
 @torch.inference_mode()
 def evaluate_perturbations(
     module: nn.Module,
@@ -75,6 +97,7 @@ def evaluate_perturbations(
     progress: bool = True,
     description: str = "eval",
     reset: bool = True,
+    per_sample: bool = False,
 ) -> list[EvalResult]:
     """One pass of ``module`` (``forward(batch) -> outputs``, e.g. an NTTLitModule) over ``loader``
     feeding one suite per navigation perturbation (None: the clean path); a result per entry.
@@ -83,7 +106,7 @@ def evaluate_perturbations(
     cross-validation, each with its own model; reference suites are per call). Each reference plan
     gets a planning-only copy of its suite (``suite.planning_only()``: no perception or target
     metrics) fed with the reference plan alone. Batches may carry ``raster`` as uint8 (the data
-    module's loaders do).
+    module's loaders do). ``per_sample``: also keep the per-sample scores (module docstring).
     """
     device = torch.device(device)
     module = module.to(device).eval()
@@ -99,6 +122,7 @@ def evaluate_perturbations(
             s.to(device)
     total = len(loader) if hasattr(loader, "__len__") else None
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
+    stores: list[dict[str, list[dict[str, Tensor]]]] = [{n: [] for n in g} for g in groups]
     samples, start = 0, time.perf_counter()
     with Progress(*columns, disable=not progress) as bar:
         task = bar.add_task(description, total=total)
@@ -106,14 +130,26 @@ def evaluate_perturbations(
             batch = raster_to_float(_to(batch, device))
             clean = batch["nav_path"]
             batches = [_perturbed(batch, p) for p, _ in suites]
-            for b, outputs, group in zip(batches, _outputs(module, batches), groups, strict=True):
-                group[MODEL].update(outputs, b, reference_nav=clean)
-                for name in references:
-                    group[name].update({"plan": REFERENCE_PLANS[name](b)}, b, reference_nav=clean)
+            for b, outputs, group, store in zip(
+                batches, _outputs(module, batches), groups, stores, strict=True
+            ):
+                plans = {MODEL: outputs, **{name: {"plan": REFERENCE_PLANS[name](b)} for name in references}}
+                for name, out in plans.items():
+                    group[name].update(out, b, reference_nav=clean)
+                    if per_sample:
+                        store[name].append(_scores(out["plan"], b, group[name]))
             samples += int(batch["ego_future"].shape[0])
             bar.advance(task)
     seconds = time.perf_counter() - start
-    return [EvalResult({n: s.compute() for n, s in group.items()}, samples, seconds) for group in groups]
+    return [
+        EvalResult(
+            {n: s.compute() for n, s in group.items()},
+            samples,
+            seconds,
+            {n: _stack(p) for n, p in store.items()} if per_sample else {},
+        )
+        for group, store in zip(groups, stores, strict=True)
+    ]
 
 
 def evaluate(
@@ -126,8 +162,9 @@ def evaluate(
     progress: bool = True,
     description: str = "eval",
     reset: bool = True,
+    per_sample: bool = False,
 ) -> EvalResult:
     """:func:`evaluate_perturbations` with one suite (and one navigation perturbation or none)."""
     return evaluate_perturbations(
-        module, loader, [(perturbation, suite)], references, device, progress, description, reset
+        module, loader, [(perturbation, suite)], references, device, progress, description, reset, per_sample
     )[0]

@@ -18,6 +18,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from torch import Tensor
 
+from ntt.metrics.per_sample import sample_scores
 from ntt.viz.draw import (
     AGENT_COLOURS,
     EGO_COLOUR,
@@ -28,7 +29,7 @@ from ntt.viz.draw import (
     setup_bev_axes,
 )
 from ntt.viz.layers import STEP_S, draw_plan_figure
-from ntt.viz.selection import one_sample, sample_scores
+from ntt.viz.selection import one_sample
 from ntt.vocabulary import EGO_LENGTH, EGO_WIDTH, command_name
 
 __all__ = ["draw_plan_figure", "plan_figure", "side_by_side", "worst_grid", "sample_title"]

@@ -22,6 +22,7 @@ from matplotlib.collections import LineCollection
 from matplotlib.colors import Normalize
 from torch import Tensor
 
+from ntt.metrics.per_sample import sample_scores
 from ntt.model.planner.base import class_probabilities
 from ntt.viz.draw import (
     AGENT_COLOURS,
@@ -36,7 +37,7 @@ from ntt.viz.draw import (
     setup_bev_axes,
     to_picture,
 )
-from ntt.viz.selection import agent_hits, one_sample, sample_scores
+from ntt.viz.selection import agent_hits, one_sample
 from ntt.vocabulary import EGO_LENGTH, EGO_WIDTH
 
 BATCH_KEYS = ("raster", "map_points", "map_class", "map_mask", "agent_box", "agent_mask")
