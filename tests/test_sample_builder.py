@@ -85,6 +85,28 @@ def test_ego_status_backward_differences_hand_worked():
     np.testing.assert_allclose(status, [v, (v - v_prev) / DT, w], rtol=1e-5)
 
 
+def test_ego_status_fit_is_exact_under_constant_acceleration_and_steadier_under_noise():
+    t = np.arange(40) * DT
+    a, w, v0 = 2.0, 0.1, 3.0  # along x from 3 m/s at 2 m/s^2; the yaw turns at 0.1 rad/s
+    scn = straight_road_scenario(T=40)
+    scn.ego.xy = np.column_stack([v0 * t + 0.5 * a * t**2, np.zeros(40)])
+    scn.ego.yaw = w * t
+    s = 20
+    heading = np.cos(w * t[s])  # the velocity and acceleration point along x; the status projects them
+    status = ego_status(scn.ego, s, DT, window_s=1.0)
+    np.testing.assert_allclose(status, [(v0 + a * t[s]) * heading, a * heading, w], rtol=1e-5)
+    # 5 cm of position noise: two-step differences swing the acceleration by metres per s^2, the fit does not
+    rng = np.random.default_rng(0)
+    errors = {0.0: [], 1.0: []}
+    for _ in range(50):
+        scn.ego.xy = np.column_stack([v0 * t + 0.5 * a * t**2, np.zeros(40)]) + rng.normal(0, 0.05, (40, 2))
+        for window in errors:
+            errors[window].append(ego_status(scn.ego, s, DT, window)[1] - a * heading)
+    assert np.std(errors[0.0]) > 5.0 and np.std(errors[1.0]) < 1.0
+    with pytest.raises(ValueError, match="status_window_s"):
+        SampleConfig(status_window_s=-1.0)
+
+
 def test_agents_in_range_at_t0_only_and_never_the_ego():
     base = straight_road_scenario(num_agents=0)
     e_path = base.ego.xy[[0, -1]]

@@ -36,6 +36,8 @@ town:                           # TownStyle overrides over every split's preset 
 traffic:                        # TrafficConfig overrides (ntt/scenario/procedural/style.py; its defaults: 30 vehicles, 30 parked, 48 pedestrians, 3 roadworks, 3 bicycle racks, mostly near the ego), e.g.
   duration_s: 20.0              # scenario length (s)
 sample:                         # SampleConfig overrides (ntt/sample/config.py): nested nav / raster / map
+  status_window_s: 0.0          # EGO STATUS (LEAK) estimate: 0, two-step finite differences of the exact simulated track;
+                                # > 0: a quadratic fit to the last status_window_s of the track (logged poses: scenarionet.yaml)
   nav:                          # NavConfig (ntt/sample/config.py)
     num_points: 10              # m: navigation points after the start point (paper: 10, 5 m apart)
     noise: true                 # meter-level route error (lateral bias, shift, jitter); false: exact road path

@@ -13,6 +13,9 @@ splits:                         # file names (in dir) per split
   val: []                      # none for validation
   test: [scene-0061.pkl, scene-0103.pkl]  # both shared nuScenes scenes
 reader: {}                      # ScenarioNetConfig overrides (ntt/scenario/scenarionet.py), e.g. default_lane_width_m
+sample:                         # SampleConfig overrides over procedural.yaml's
+  status_window_s: 1.0          # EGO STATUS (LEAK) from a quadratic fit to the last 1 s of logged poses: their two-step
+                                # differences swing the acceleration by +-9 m/s^2 (quickstart model, real L2 1.320 -> 0.821 m)
 num_train: null                 # (procedural only)
 num_val: null                   # unused: the file lists above define the splits
 num_test: null                  # unused: the file lists above define the splits

@@ -39,7 +39,8 @@ SPLITS = ("train", "val", "test")
 # sample builder), part of every split's identity: bump it with a change of that code that alters
 # what a split holds for the same config, so that caches built before are rebuilt, not reused.
 # 2: left-hand towns; the navigation path matched the way the ego faces.
-BUILDER_VERSION = 2
+# 3: the ego status from a quadratic fit over a window (SampleConfig.status_window_s).
+BUILDER_VERSION = 3
 
 
 # The fallbacks of validation (ntt.scenario.validate) a split's manifest lists per scenario.

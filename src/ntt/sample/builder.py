@@ -41,16 +41,32 @@ def _rng(seed: int, scenario_index: int, stream: int, *more: int) -> np.random.G
     return np.random.default_rng([seed, scenario_index, stream, *more])
 
 
-def ego_status(ego: EgoTrack, s: int, dt: float) -> np.ndarray:
+def ego_status(ego: EgoTrack, s: int, dt: float, window_s: float = 0.0) -> np.ndarray:
     """**EGO STATUS: leaks the answer in open-loop evaluation** (ego status alone reaches
-    competitive L2). (3,) speed (m/s, signed along the heading), acceleration (m/s^2), yaw
-    rate (rad/s) at step ``s`` by backward finite differences of the track (steps s-2 .. s)."""
+    competitive L2). (3,) speed (m/s, signed along the heading at ``s``), acceleration (m/s^2,
+    along the heading), yaw rate (rad/s) at step ``s``.
 
-    def speed(t: int) -> float:
-        return float((ego.xy[t] - ego.xy[t - 1]) @ np.array([np.cos(ego.yaw[t]), np.sin(ego.yaw[t])])) / dt
+    ``window_s`` > 0: the first and second derivatives at ``s`` of a least-squares quadratic fit,
+    per coordinate, to the track's positions (and a fit to its unwrapped yaw) over the steps
+    ``s - w .. s``, w = round(window_s / dt) (at least 2, at most ``s``): exact on a track of
+    constant acceleration and turn rate, and far less noisy than differences of logged poses.
+    ``window_s`` = 0: backward finite differences of the steps s-2 .. s."""
+    w = min(max(round(window_s / dt), 2), s) if window_s > 0 else 0
+    heading = np.array([np.cos(ego.yaw[s]), np.sin(ego.yaw[s])])
+    if w == 0:
 
-    yaw_rate = float(wrap_angle(ego.yaw[s] - ego.yaw[s - 1])) / dt
-    return np.array([speed(s), (speed(s) - speed(s - 1)) / dt, yaw_rate], dtype=np.float32)
+        def speed(t: int) -> float:
+            return (
+                float((ego.xy[t] - ego.xy[t - 1]) @ np.array([np.cos(ego.yaw[t]), np.sin(ego.yaw[t])])) / dt
+            )
+
+        yaw_rate = float(wrap_angle(ego.yaw[s] - ego.yaw[s - 1])) / dt
+        return np.array([speed(s), (speed(s) - speed(s - 1)) / dt, yaw_rate], dtype=np.float32)
+    t = np.arange(-w, 1) * dt
+    design = np.stack([np.ones_like(t), t, 0.5 * t**2], axis=1)  # p(t) = p0 + v t + a t^2 / 2
+    values = np.concatenate([ego.xy[s - w : s + 1], np.unwrap(ego.yaw[s - w : s + 1])[:, None]], axis=1)
+    coef = np.linalg.lstsq(design, values, rcond=None)[0]  # (3, 3): rows p0, v, a; columns x, y, yaw
+    return np.array([coef[1, :2] @ heading, coef[2, :2] @ heading, coef[1, 2]], dtype=np.float32)
 
 
 @dataclass
@@ -202,7 +218,9 @@ def _samples(
             ctx.nav, origin, yaws[n], cfg.nav.num_points, nav_at or 0, None if nav_at is None else window
         )
         ego_future = poses[n, H:]
-        status = ego_status(scn.ego, s, scn.dt)  # EGO STATUS: leaks the answer (open loop)
+        status = ego_status(
+            scn.ego, s, scn.dt, cfg.status_window_s
+        )  # EGO STATUS: leaks the answer (open loop)
         junction = dec.next_junction(float(route_s[n]), float(status[0]), poses[n, :H, 2])
         samples.append(
             {

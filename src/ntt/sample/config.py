@@ -87,12 +87,19 @@ class SampleConfig:
     x_range: tuple[float, float] = BEV_X_RANGE  # ego-frame BEV range, longitudinal (m)
     y_range: tuple[float, float] = BEV_Y_RANGE  # ego-frame BEV range, lateral (m)
     ego_duplicate_radius: float = 0.5  # a track this close to the ego centre is the ego itself (m)
+    # EGO STATUS (LEAK) estimate: 0 (default, exact tracks such as the procedural world's): two-step
+    # finite differences; > 0 (logged, noisy poses): the t0 derivatives of a least-squares quadratic fit
+    # to the last status_window_s of the track (s). On the real scenes' 10 Hz poses the differences
+    # put the acceleration's p5 / p95 at -9.6 / +9.2 m/s^2, a 1 s fit at -1.2 / +0.4
+    status_window_s: float = 0.0
     map: MapElementConfig = field(default_factory=MapElementConfig)
     nav: NavConfig = field(default_factory=NavConfig)
     raster: RasterConfig = field(default_factory=RasterConfig)
     decision: DecisionConfig = field(default_factory=DecisionConfig)
 
     def __post_init__(self) -> None:
+        if self.status_window_s < 0:
+            raise ValueError(f"status_window_s must be >= 0 s, got {self.status_window_s}")
         for name in ("x_range", "y_range"):
             lo, hi = getattr(self, name)
             if not lo < hi:
