@@ -136,9 +136,8 @@ def save_eval(path: Path, result) -> dict:
     """Write an EvalResult's metrics (model, const_vel) and cost as JSON at ``path``."""
     out = {"metrics": result.metrics[MODEL], "const_vel": result.metrics.get("const_vel", {})}
     out.update(samples=result.samples, seconds=result.seconds)
-    out["scores"] = {
-        k: v.tolist() for k, v in result.scores.get(MODEL, {}).items()
-    }  # per sample (paired CIs)
+    # the model's per-sample scores, for the paired intervals of findings.md
+    out["scores"] = {k: v.tolist() for k, v in result.scores.get(MODEL, {}).items()}
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(out, indent=1))
     return out

@@ -128,7 +128,6 @@ def paired_table(
         if any(key not in r for r in have):
             lines.append(f"| {name} | {subset} | {label} | subset not scored | - | - | - |\n")
             continue
-
         try:
             d = paired_bootstrap(
                 *(_in_subset(runs[p], key, score, scale) for p in (a, b)), num_resamples, level
@@ -136,7 +135,7 @@ def paired_table(
         except ValueError as err:
             lines.append(f"| {name} | {subset} | {label} | {err} | - | - | - |\n")
             continue
-        verdict = f"{a} lower" if d.high < 0 else f"{b} lower" if d.low > 0 else "no difference shown"
+        verdict = (f"{a} lower" if d.mean < 0 else f"{b} lower") if d.excludes_zero else "no difference shown"
         seeds = f"{d.seeds[0]}, {d.seeds[1]}"
         lines.append(f"| {name} | {subset} | {label} | {d.text()} | {d.samples} | {seeds} | {verdict} |\n")
     return "".join(lines)

@@ -75,11 +75,13 @@ def _outputs(module: nn.Module, batches: list[dict[str, Tensor]]) -> list[dict[s
     return [{**scene, **model.planner(dict(scene), b)} for b in batches]
 
 
-def _scores(plan: Tensor, batch: dict[str, Tensor], suite: EvalSuite) -> dict[str, Tensor]:
-    """Per-sample ``l2`` / ``col_rate`` (B,) of ``plan`` (B, k, 2) and ``in_<subset>`` (B,) bool."""
+def _scores(
+    plan: Tensor, batch: dict[str, Tensor], suite: EvalSuite, masks: dict[str, Tensor]
+) -> dict[str, Tensor]:
+    """Per-sample ``l2`` / ``col_rate`` (B,) of ``plan`` (B, k, 2) and ``in_<subset>`` (B,) bool
+    from the batch's subset ``masks``."""
     c = suite.config
     s = sample_scores(plan, batch, c["ego_length"], c["ego_width"], c["min_step"])
-    masks = subset_masks(batch, suite.subsets)
     return {"l2": s["l2"], "col_rate": s["col_rate"], **{f"in_{k}": v for k, v in masks.items()}}
 
 
@@ -134,10 +136,11 @@ def evaluate_perturbations(
                 batches, _outputs(module, batches), groups, stores, strict=True
             ):
                 plans = {MODEL: outputs, **{name: {"plan": REFERENCE_PLANS[name](b)} for name in references}}
+                masks = subset_masks(b, group[MODEL].subsets) if per_sample else {}
                 for name, out in plans.items():
                     group[name].update(out, b, reference_nav=clean)
                     if per_sample:
-                        store[name].append(_scores(out["plan"], b, group[name]))
+                        store[name].append(_scores(out["plan"], b, group[name], masks))
             samples += int(batch["ego_future"].shape[0])
             bar.advance(task)
     seconds = time.perf_counter() - start

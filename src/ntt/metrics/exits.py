@@ -84,11 +84,16 @@ class ExitMatch(Metric):
         gt: Tensor | None = None,
     ) -> None:
         keep = full_future(gt_mask, where) & decision.bool()
-        lanes = (exit_lanes[keep], exit_lane_exit[keep], exit_lane_mask[keep])
-        lanes += (self.radius_m, self.separation_m)
-        exits = plan_exits(plan[keep, -1, :2], *lanes)
+        junction = (
+            exit_lanes[keep],
+            exit_lane_exit[keep],
+            exit_lane_mask[keep],
+            self.radius_m,
+            self.separation_m,
+        )
+        exits = plan_exits(plan[keep, -1, :2], *junction)
         if gt is not None:
-            decided = plan_exits(gt[keep, -1, :2], *lanes) == 0
+            decided = plan_exits(gt[keep, -1, :2], *junction) == 0
             self.decided += decided.sum()
             self.decided_matches += (decided & (exits == 0)).sum()
             self.gt_updates += 1

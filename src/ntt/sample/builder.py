@@ -51,9 +51,7 @@ def ego_status(ego: EgoTrack, s: int, dt: float, window_s: float = 0.0) -> np.nd
     ``s - w .. s``, w = round(window_s / dt) (at least 2, at most ``s``): exact on a track of
     constant acceleration and turn rate, and far less noisy than differences of logged poses.
     ``window_s`` = 0: backward finite differences of the steps s-2 .. s."""
-    w = min(max(round(window_s / dt), 2), s) if window_s > 0 else 0
-    heading = np.array([np.cos(ego.yaw[s]), np.sin(ego.yaw[s])])
-    if w == 0:
+    if window_s <= 0:
 
         def speed(t: int) -> float:
             return (
@@ -62,6 +60,8 @@ def ego_status(ego: EgoTrack, s: int, dt: float, window_s: float = 0.0) -> np.nd
 
         yaw_rate = float(wrap_angle(ego.yaw[s] - ego.yaw[s - 1])) / dt
         return np.array([speed(s), (speed(s) - speed(s - 1)) / dt, yaw_rate], dtype=np.float32)
+    w = min(max(round(window_s / dt), 2), s)
+    heading = np.array([np.cos(ego.yaw[s]), np.sin(ego.yaw[s])])
     t = np.arange(-w, 1) * dt
     design = np.stack([np.ones_like(t), t, 0.5 * t**2], axis=1)  # p(t) = p0 + v t + a t^2 / 2
     values = np.concatenate([ego.xy[s - w : s + 1], np.unwrap(ego.yaw[s - w : s + 1])[:, None]], axis=1)
@@ -218,9 +218,8 @@ def _samples(
             ctx.nav, origin, yaws[n], cfg.nav.num_points, nav_at or 0, None if nav_at is None else window
         )
         ego_future = poses[n, H:]
-        status = ego_status(
-            scn.ego, s, scn.dt, cfg.status_window_s
-        )  # EGO STATUS: leaks the answer (open loop)
+        # EGO STATUS: leaks the answer (open loop)
+        status = ego_status(scn.ego, s, scn.dt, cfg.status_window_s)
         junction = dec.next_junction(float(route_s[n]), float(status[0]), poses[n, :H, 2])
         samples.append(
             {
