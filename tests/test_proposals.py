@@ -92,6 +92,22 @@ def test_selection_keeps_local_maxima_best_first_with_their_class_and_points():
         select_proposals(heat, points, 33)
 
 
+def test_a_wider_window_suppresses_two_cells_away_and_keeps_three():
+    heat = torch.full((1, 1, 1, 8), -10.0)
+    heat[0, 0, 0, 0], heat[0, 0, 0, 2], heat[0, 0, 0, 5] = 3.0, 2.0, 1.0
+    points = torch.arange(8, dtype=torch.float32).view(1, 1, 1, 8, 1, 1)
+    chosen, _, score = select_proposals(heat, points, 3, window=3)  # all three are 3 x 3 maxima
+    assert chosen[0, :, 0, 0].tolist() == [0.0, 2.0, 5.0]
+    chosen, _, score = select_proposals(heat, points, 3, window=5)  # cell 2 lies within 2 of cell 0
+    assert chosen[0, :2, 0, 0].tolist() == [0.0, 5.0] and score[0, 2].item() < 1e-4
+    with pytest.raises(ValueError, match="odd"):
+        select_proposals(heat, points, 3, window=4)
+
+
+def test_an_upsampled_head_keeps_the_suppression_window_of_3_x_3_feature_cells():
+    assert [CentreProposalHead(4, 1, 1, upsample=r).window for r in (1, 2, 3)] == [3, 5, 7]
+
+
 def _gt_batch() -> dict[str, torch.Tensor]:
     line = torch.stack([torch.linspace(-20, 20, 20), torch.full((20,), 5.0)], dim=-1)
     ring = torch.stack([torch.linspace(0, 4, 20), torch.linspace(-8, -4, 20)], dim=-1)
@@ -193,3 +209,33 @@ def test_the_two_stage_agent_decoder_refines_from_the_selected_centres():
     scene.update(map_points=torch.zeros(1, 2, 20, 2), map_tokens=torch.zeros(1, 2, 32))
     terms = AgentDetectionLoss()(dec.train()(scene), {**_agent_batch(), "agent_vel": torch.zeros(1, 3, 2)})
     assert {"agent_prop_heat", "agent_prop_ctr", "agent_cls"} <= set(terms)
+
+
+def test_an_upsampled_head_predicts_each_sub_cell_from_its_own_channels_at_the_fine_cell_centres():
+    # 1 x 1 convolutions with zero weights: each output channel is its bias. Channel (c, i, j) of
+    # the heatmap conv must become sub-cell (i, j) of class c of every feature cell.
+    r, h, w, c, p = 2, 3, 2, 2, 1
+    head = CentreProposalHead(dim=4, num_classes=c, num_points=p, upsample=r)
+    with torch.no_grad():
+        for conv in (head.heatmap, head.offsets):
+            conv.weight.zero_()
+        head.heatmap.bias.copy_(torch.arange(c * r * r, dtype=torch.float32))  # value = c * 4 + i * 2 + j
+    heatmap, points = head(torch.randn(1, 4, h, w))
+    assert heatmap.shape == (1, c, r * h, r * w) and points.shape == (1, c, r * h, r * w, p, 2)
+    rows, cols = torch.meshgrid(torch.arange(r * h), torch.arange(r * w), indexing="ij")
+    expected = torch.stack([k * r * r + (rows % r) * r + cols % r for k in range(c)]).float()
+    assert torch.equal(heatmap[0], expected)
+    # zero offsets: every point sits at its fine cell's centre (raster order, 1 m cells on a 6 x 4 grid
+    # of a 6 m x 4 m box): row 0 is the front edge, column 0 the left edge
+    box = ((-3.0, 3.0), (-2.0, 2.0))
+    head = CentreProposalHead(dim=4, num_classes=1, num_points=1, x_range=box[0], y_range=box[1], upsample=r)
+    _, points = head(torch.randn(1, 4, h, w))
+    assert torch.allclose(points[0, 0, 0, 0, 0], torch.tensor([2.5, 1.5]), atol=1e-6)
+    assert torch.allclose(points[0, 0, 5, 3, 0], torch.tensor([-2.5, -1.5]), atol=1e-6)
+    centres = BEVBox(*box).cell_centres(r * h, r * w)
+    assert torch.allclose(points[0, 0, :, :, 0].reshape(-1, 2), centres, atol=1e-6)
+
+
+def test_upsample_below_one_is_refused():
+    with pytest.raises(ValueError, match="upsample"):
+        CentreProposalHead(dim=4, num_classes=1, num_points=1, upsample=0)

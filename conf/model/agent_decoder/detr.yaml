@@ -14,6 +14,7 @@ num_sample_points: 4            # K samples per head of deformable attention
 iterative_refine: true          # each layer's box head moves the reference centre for the next layer
 aux_outputs: true               # every layer's detections for deep supervision (per-layer matched losses)
 proposals: true                 # two-stage queries: dense CenterNet-style centre proposals on bev_map give the reference centres (loss agent_prop_*)
+proposal_upsample: 1            # proposal cells per bev_map cell and axis (2: 1 m proposal cells on the 2 m map)
 num_modes: 6                    # N_a motion modes per agent
 future_steps: 6                 # motion steps (0.5 s apart, 3 s)
 pos_scale: 1.0                  # sine encoding of positions: highest frequency 1 / pos_scale rad per meter

@@ -16,6 +16,8 @@ num_sample_points: 4            # K samples per head of deformable attention
 aux_outputs: true               # every layer's prediction for deep supervision (per-layer matched losses)
 proposals: true                 # two-stage queries: dense CenterNet-style proposals on bev_map give the initial points (loss map_prop_*;
                                 # val map mAP 0.34 vs 0.11 learnt references after 6 quickstart epochs: docs/benchmarks.md)
+proposal_upsample: 1            # proposal cells per bev_map cell and axis (2: 1 m proposal cells on the 2 m map; quickstart
+                                # stage 1, 3 epochs: val map mAP 0.185 vs 0.211, dividers up, crossings down: docs/benchmarks.md)
 pos_scale: 1.0                  # sine encoding of reference points: highest frequency 1 / pos_scale rad per meter
 x_range: [-30.0, 30.0]          # BEV range (m): points are a sigmoid over it, longitudinal
 y_range: [-15.0, 15.0]          # BEV range (m), lateral

@@ -13,6 +13,7 @@ cross_attention: deformable     # sample the BEV map around each reference point
 num_sample_points: 4            # K samples per head of deformable attention (MapTR: 4)
 aux_outputs: true               # every layer's prediction for deep supervision (MapTR)
 proposals: false                # two-stage queries from dense proposals (the CPU default); false: learnt queries, as MapTR / VAD
+proposal_upsample: 1            # proposal cells per bev_map cell and axis (2: 1 m proposal cells on the 2 m map)
 pos_scale: 1.0                  # sine encoding of reference points: highest frequency 1 / pos_scale rad per meter
 x_range: [-30.0, 30.0]          # BEV range (m): points are a sigmoid over it, longitudinal
 y_range: [-15.0, 15.0]          # BEV range (m), lateral

@@ -98,8 +98,9 @@ class AgentDecoder(nn.Module):
         proposals: two-stage queries: a dense head on ``bev_map`` proposes agent centres
             (:mod:`ntt.model.proposals`; outputs ``agent_heatmap``, ``agent_proposal_centre``) and
             the Q best become the queries' reference centres (plus an embedding of their class);
-            false: learnt reference centres. Agents closer together than the 2 m cells and the
+            false: learnt reference centres. Agents closer together than the proposal cells and the
             3 x 3 suppression tell apart (cones, parked bicycles ~0.7 m apart) share proposals.
+        proposal_upsample: proposal cells per ``bev_map`` cell and axis (1: the map's cells).
         num_modes: N_a motion modes (6).
         future_steps: motion steps (6, 0.5 s apart).
         pos_scale: ``scale`` (m) of the sine encoding of positions.
@@ -121,6 +122,7 @@ class AgentDecoder(nn.Module):
         iterative_refine: bool = True,
         aux_outputs: bool = True,
         proposals: bool = False,
+        proposal_upsample: int = 1,
         num_modes: int = 6,
         future_steps: int = FUTURE_FRAMES,
         pos_scale: float = 1.0,
@@ -140,7 +142,7 @@ class AgentDecoder(nn.Module):
         self.ref_embed, self.proposal_head, self.proposal_class = None, None, None
         if proposals:
             box = (tuple(x_range), tuple(y_range))
-            self.proposal_head = CentreProposalHead(dim, num_classes, 1, *box)
+            self.proposal_head = CentreProposalHead(dim, num_classes, 1, *box, proposal_upsample)
             self.proposal_class = nn.Embedding(num_classes, dim)
         else:
             self.ref_embed = nn.Embedding(num_queries, 2)  # reference centres, logit space
@@ -166,7 +168,8 @@ class AgentDecoder(nn.Module):
         if self.proposal_head is None:
             return x, self.ref_embed.weight.unsqueeze(0).expand(b, -1, -1), {}
         heatmap, centres = self.proposal_head(scene["bev_map"])
-        chosen, cls, _ = select_proposals(heatmap, centres, self.num_queries)  # (B, Q, 1, 2) m
+        window = self.proposal_head.window
+        chosen, cls, _ = select_proposals(heatmap, centres, self.num_queries, window)  # (B, Q, 1, 2) m
         ref = inverse_sigmoid(self.bev_box.normalize(chosen[:, :, 0]))
         dense = {"agent_heatmap": heatmap, "agent_proposal_centre": centres}
         return x + self.proposal_class(cls), ref, dense

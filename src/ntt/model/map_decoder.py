@@ -96,6 +96,8 @@ class MapDecoder(nn.Module):
             (:mod:`ntt.model.proposals`; outputs ``map_heatmap``, ``map_proposal_points``) and
             the Q best become the queries' initial points (plus an embedding of their class);
             false: learnt initial reference points.
+        proposal_upsample: proposal cells per ``bev_map`` cell and axis (1: the map's cells;
+            2 on the default 2 m map: 1 m proposal cells, where adjacent lanes no longer share one).
         pos_scale: ``scale`` (m) of the sine encoding of reference points.
         x_range, y_range: the BEV range (m); points are a sigmoid over it.
     """
@@ -116,6 +118,7 @@ class MapDecoder(nn.Module):
         num_sample_points: int = 4,
         aux_outputs: bool = True,
         proposals: bool = False,
+        proposal_upsample: int = 1,
         pos_scale: float = 1.0,
         x_range: tuple[float, float] = BEV_X_RANGE,
         y_range: tuple[float, float] = BEV_Y_RANGE,
@@ -145,7 +148,7 @@ class MapDecoder(nn.Module):
         self.ref_init, self.proposal_head, self.proposal_class = None, None, None
         if proposals:
             box = (tuple(x_range), tuple(y_range))
-            self.proposal_head = CentreProposalHead(dim, num_classes, num_points, *box)
+            self.proposal_head = CentreProposalHead(dim, num_classes, num_points, *box, proposal_upsample)
             self.proposal_class = nn.Embedding(num_classes, dim)
         else:
             self.ref_init = nn.Linear(dim, 2)  # learnt initial reference points
@@ -166,7 +169,7 @@ class MapDecoder(nn.Module):
             return x, self.ref_init(x).sigmoid().unsqueeze(-2), {}
         heatmap, points = self.proposal_head(scene["bev_map"])
         dense = {"map_heatmap": heatmap, "map_proposal_points": points}
-        points, cls, _ = select_proposals(heatmap, points, self.num_queries)
+        points, cls, _ = select_proposals(heatmap, points, self.num_queries, self.proposal_head.window)
         anchor = self.bev_box.normalize(points).unflatten(2, (-1, self.points_per_query))  # (B, Q, G, ppq, 2)
         return x + self.proposal_class(cls)[:, :, None], anchor, dense
 
