@@ -18,9 +18,10 @@ cells, where the 3 x 3 suppression below keeps one of them; on 1 m cells, with t
 still +-2 m wide, they stay apart.
 
 :func:`select_proposals` keeps the local maxima of the heatmaps (a max-pool over 3 x 3 cells of
-``bev_map``, i.e. 2 r + 1 proposal cells: CenterNet's non-maximum suppression) and takes the Q highest over cells and classes; their points are the
-decoder queries' initial reference points (two-stage Deformable DETR, DINO's query selection: the
-positions come from the proposals, the content queries stay learnt). Every cell is supervised
+``bev_map``, i.e. 2 r + 1 proposal cells: CenterNet's non-maximum suppression) and takes the Q
+highest over cells and classes; their points are the decoder queries' initial reference points
+(two-stage Deformable DETR, DINO's query selection: the positions come from the proposals, the
+content queries stay learnt). Every cell is supervised
 densely (:mod:`ntt.losses.proposal_loss`), so the proposals learn in far fewer steps than
 Hungarian-matched queries; the decoder then refines them. The selection is detached: the
 proposal head learns from its dense loss only.

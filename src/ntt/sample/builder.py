@@ -89,7 +89,12 @@ class ScenarioContext:
     decision: DecisionContext
 
     @classmethod
-    def build(cls, scn: Scenario, cfg: SampleConfig, scenario_index: int, seed: int) -> ScenarioContext:
+    def build(
+        cls, scn: Scenario, cfg: SampleConfig, scenario_index: int, seed: int, cover_margin: float = 0.0
+    ) -> ScenarioContext:
+        """``cover_margin`` (m): the static raster covers this much more around the ego's track
+        than the BEV range needs (the closed-loop simulator's ego leaves its logged track); the
+        cells both cover hold the same values."""
         file, scene = scn.meta.get("file"), scn.scenario_id
         stride = int(scn.meta.get("keyframe_stride", 5))
         if stride < 1 or abs(stride * scn.dt - KEYFRAME_DT) > 1e-6:
@@ -109,7 +114,7 @@ class ScenarioContext:
             map_index=build_map_index(scn.map, cfg.map),
             nav=nav,
             static=build_static_raster(
-                scn.map, scn.ego.xy, half_diagonal + cfg.raster.global_res, cfg.raster, rng
+                scn.map, scn.ego.xy, half_diagonal + cfg.raster.global_res + cover_margin, cfg.raster, rng
             ),
             grid=RasterGrid(box, cfg.raster.res),
             real=real,
@@ -138,11 +143,19 @@ def _yaw_rows(yaw: np.ndarray, ego_yaw: np.ndarray) -> np.ndarray:
     return wrap_angle(yaw - ego_yaw.astype(np.result_type(yaw.dtype, 0.0)))
 
 
-def _samples(
-    scn: Scenario, ctx: ScenarioContext, cfg: SampleConfig, steps: np.ndarray, scenario_index: int, seed: int
-) -> list[dict[str, np.ndarray]]:
+def samples_at(
+    scn: Scenario,
+    ctx: ScenarioContext,
+    cfg: SampleConfig,
+    steps: np.ndarray,
+    scenario_index: int,
+    seed: int,
+    nav_at: int | None = None,
+) -> tuple[list[dict[str, np.ndarray]], int | None]:
     """The samples at t0 = ``steps`` (S,), every key frame computed in one numpy pass where
-    the frames do not depend on each other (the navigation match does: frame after frame)."""
+    the frames do not depend on each other (the navigation match does: frame after frame), and
+    the navigation route point the last one's path starts at. ``nav_at``: that point of an
+    earlier key frame, where the search for the first one starts (None: the whole route)."""
     k, tr, S, H = ctx.stride, scn.agents, len(steps), HISTORY_FRAMES
     origins = scn.ego.xy[steps].astype(np.float64)
     yaws = [float(y) for y in scn.ego.yaw[steps]]
@@ -208,7 +221,7 @@ def _samples(
     )
     split = np.searchsorted(of, np.arange(S + 1))
 
-    samples, nav_at = [], None
+    samples = []
     window = int(np.ceil(cfg.nav.search_ahead / ctx.nav.spacing))
     dec = ctx.decision
     route_s = route_positions(dec.poly, origins, ego_yaw) if dec.junctions else np.zeros(S)  # (S,) m
@@ -245,7 +258,7 @@ def _samples(
                 **dec.sample_keys(junction, origin, yaws[n], path, nav_at),
             }
         )
-    return samples
+    return samples, nav_at
 
 
 def build_samples(
@@ -259,4 +272,4 @@ def build_samples(
         raise ValueError(f"seed and scenario_index must be >= 0, got {seed}, {scenario_index}")
     ctx = ScenarioContext.build(scn, cfg, scenario_index, seed)
     steps = np.asarray(ctx.key_steps(scn.num_steps), dtype=np.int64)
-    return _samples(scn, ctx, cfg, steps, scenario_index, seed) if len(steps) else []
+    return samples_at(scn, ctx, cfg, steps, scenario_index, seed)[0] if len(steps) else []
