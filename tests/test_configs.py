@@ -22,7 +22,7 @@ KEY = re.compile(r"^\s*(- )?[\w/@.\-]+:(\s|$)")
 # the training tree (conf/data and the model sub-groups belong to the data / model code)
 TRAINING_TREE = ("train.yaml", "eval.yaml", "model/default.yaml", "stage", "loss", "trainer", "logger")
 TRAINING_TREE += ("callbacks", "paths", "experiment", "debug", "hydra", "budget", "suite", "model/paper.yaml")
-TRAINING_TREE += ("hparams_search",)
+TRAINING_TREE += ("hparams_search", "simulate.yaml", "sim")
 WIDE_PLANNERS = ("ntt", "no_target", "target_emb", "target_cmd", "vad")  # the planners with a token width
 
 
@@ -141,6 +141,19 @@ def test_every_yaml_key_is_commented():
             if KEY.match(line) and "#" not in line:
                 bad.append(f"{path.relative_to(CONF)}:{n}: {line.strip()}")
     assert not bad, "uncommented keys:\n" + "\n".join(bad)
+
+
+def test_the_sim_group_sets_every_field_of_sim_config_to_its_default():
+    import dataclasses
+
+    from ntt.sim.config import SimConfig
+
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        overrides = ["planner=const_vel", "paths.output_dir=/tmp/ntt-sim"]
+        cfg = compose(config_name="simulate", overrides=overrides)
+    values = plain(cfg)
+    assert values["sim"] == dataclasses.asdict(SimConfig())
+    assert values["run_name"] == "sim_reactive_seed0"
 
 
 # ---------------------------------------------------------------- bad configs

@@ -207,6 +207,21 @@ def test_a_launch_from_rest_moves_forward_along_the_heading():
     np.testing.assert_allclose(ref.speed[0, 5::5], 2.0 * 0.5 * np.arange(1, 7), atol=0.3)
 
 
+def test_a_plan_that_points_back_does_not_turn_the_car_round():
+    # the ego (yaw 0.5 rad) has overshot a logged future: its first two waypoints lie behind it
+    plan = np.array([[[-0.9, 0.0], [-0.3, 0.0], [0.8, 0.0], [2.3, 0.0], [4.3, 0.0], [6.8, 0.0]]])
+    ref = reference_from_plan(state([[3.0, 4.0]], [0.5], [1.5]), plan)
+    assert np.abs(wrap_angle(ref.yaw - 0.5)).max() < 1e-6  # every pose faces the current heading
+    assert ref.speed.min() >= 0.0
+    # the same plan tracked for 3 s: the ego waits, then drives on along its heading
+    tracker, st = LQRTracker(PARAMS), state([[3.0, 4.0]], [0.5], [1.5])
+    for k in range(30):
+        st = tracker.step(st, ref, k * DT, DT)
+    assert abs(float(wrap_angle(st.yaw[0] - 0.5))) < 0.01
+    forward = (st.xy[0] - [3.0, 4.0]) @ np.array([np.cos(0.5), np.sin(0.5)])
+    assert forward > 3.0
+
+
 def test_reference_at_interpolates_and_holds_the_last_pose_at_speed_0_past_the_end():
     ref = Reference(
         np.array([[[0, 0], [1, 0], [2, 1]]], float), np.array([[0.0, 0.2, 0.4]]), np.ones((1, 3)), DT

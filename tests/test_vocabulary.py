@@ -62,6 +62,17 @@ def test_data_layers_import_only_downwards():
             assert not bad, f"{path.relative_to(SRC)} ({layer}) imports {bad}"
 
 
+def test_the_simulator_imports_nothing_above_it():
+    # sim sits beside lit and evaluation: it drives what they load, never the other way round
+    above = ("ntt.cli", "ntt.lit", "ntt.evaluation")
+    for path in (SRC / "sim").rglob("*.py"):
+        bad = {m for m in ntt_imports(path) if m.startswith(above)}
+        assert not bad, f"{path.relative_to(SRC)} imports {bad}"
+    for path in SRC.rglob("*.py"):
+        if not path.is_relative_to(SRC / "sim") and path.parent != SRC / "cli":
+            assert not {m for m in ntt_imports(path) if m.startswith("ntt.sim")}, path
+
+
 def test_titles_name_the_command_from_the_vocabulary():
     batch = fake_batch(B=1)
     batch["command"][0] = LEFT

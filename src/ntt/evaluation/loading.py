@@ -44,12 +44,16 @@ def planner_config(name: str) -> DictConfig:
     choices = sorted(p.stem for p in (conf_dir() / "model" / "planner").glob("*.yaml"))
     if name not in choices:
         raise ValueError(f"unknown planner {name!r}; choose one of {choices}")
-    if GlobalHydra.instance().is_initialized():  # inside a @hydra.main app (ntt-eval, ntt-viz): its conf/
-        cfg = compose("train", overrides=[f"model/planner={name}"])
-    else:
-        with initialize_config_dir(config_dir=str(conf_dir()), version_base="1.3"):
-            cfg = compose("train", overrides=[f"model/planner={name}"])
-    return cfg.model.planner
+    return compose_train([f"model/planner={name}"]).model.planner
+
+
+def compose_train(overrides: list[str]) -> DictConfig:
+    """``conf/train.yaml`` composed with ``overrides``, inside a ``@hydra.main`` app (ntt-eval,
+    ntt-sim, ntt-viz: its conf/) or outside one."""
+    if GlobalHydra.instance().is_initialized():
+        return compose("train", overrides=overrides)
+    with initialize_config_dir(config_dir=str(conf_dir()), version_base="1.3"):
+        return compose("train", overrides=overrides)
 
 
 def saved_config(ckpt: Mapping[str, Any], path: str | Path) -> DictConfig:

@@ -22,8 +22,9 @@ timing are interpolated apart:
   slip angle ``asin(rear_axle_offset * curvature)`` (3.7 deg on a 20 m circle; the rear axle moves
   along the heading, the box centre does not), which the tracker, working at the rear axle, would
   otherwise fight as a standing heading error. A segment shorter than ``hold_distance`` (0.5 m per
-  0.5 s) keeps the previous heading (the current yaw at the start), so that a plan standing still
-  or jittering in place does not spin the car;
+  0.5 s), or one that points back (:func:`forward_segments`), keeps the previous heading (the
+  current yaw at the start), so that a plan standing still, jittering in place or asking to back
+  up does not spin the car;
 - speed: the longitudinal speed (the box centre's velocity along the heading, from ds/dt).
 
 Index 0 is the current position exactly; its heading is the plan's initial heading, which is the
@@ -103,6 +104,20 @@ def _unit(v: np.ndarray) -> np.ndarray:
     return np.divide(v, n, out=np.zeros_like(v), where=n > 1e-12)
 
 
+def forward_segments(chords: np.ndarray, long: np.ndarray) -> np.ndarray:
+    """(R, K) bool: the plan's segments that move it on, those ``long`` (R, K) enough whose chord
+    (R, K, 2) turns by less than 90 deg from the heading before it (the current one, x, for the
+    first; then the last such segment's). A segment that points back is a plan to stop there (the
+    ego does not reverse): a stopping planner's waypoints that fall just behind it, or a logged
+    future that the ego has overshot, must not turn the car round."""
+    heading = np.broadcast_to(np.array([1.0, 0.0]), chords[:, 0].shape).copy()  # (R, 2)
+    out = np.zeros(long.shape, dtype=bool)
+    for j in range(chords.shape[1]):
+        out[:, j] = long[:, j] & ((chords[:, j] * heading).sum(-1) > 0)
+        heading = np.where(out[:, j, None], _unit(chords[:, j]), heading)
+    return out
+
+
 def _knot_tangents(chords: np.ndarray, moving: np.ndarray) -> np.ndarray:
     """Unit path tangents (R, K + 1, 2) at the origin and the K waypoints, ego frame, from the
     chords (R, K, 2) between them; only chords of ``moving`` (R, K) segments count (an end beside
@@ -150,7 +165,7 @@ def reference_from_plan(
     knots = np.concatenate([np.zeros((n, 1, 2)), plan], axis=1)  # (R, K + 1, 2)
     chords = np.diff(knots, axis=1)
     length = np.linalg.norm(chords, axis=-1)  # (R, K)
-    moving = length >= max(hold_distance, 1e-9)
+    moving = forward_segments(chords, length >= max(hold_distance, 1e-9))
     tangent = _knot_tangents(chords, moving)
 
     # Timing: the arc length s(t) through the waypoints'.

@@ -1,0 +1,24 @@
+# ntt-sim: drive a planner in closed loop through the held-out procedural towns (ntt.sim).
+#   ntt-sim ckpt_path=logs/train/quickstart_seed0/checkpoints/last.ckpt     # the checkpoint's planner
+#   ntt-sim ckpt_path=<perception ckpt> planner=nav_follow                    # a rule-based planner on its data
+#   ntt-sim planner=const_vel sim.num_routes=10                               # rule-based: no checkpoint needed
+#   ntt-sim planner=expert sim.traffic=log                                    # the expert's log through the tracker
+# The checkpoint's saved config may name only ntt classes (checked before anything is built).
+defaults:                       # composition order (later entries override earlier ones)
+  - paths: default              # where logs live (conf/paths)
+  - hydra: default              # run directory layout (conf/hydra)
+  - data: null                  # null: the checkpoint's data config (without one: conf/data/procedural)
+  - sim: default                # routes, re-planning, traffic, tracker (conf/sim)
+  - _self_
+
+task_name: sim                  # first level of the run directory
+ckpt_path: null                 # the checkpoint whose model drives (null: planner= must be rule-based)
+planner: null                   # null: the checkpoint's planner; const_vel | nav_follow | expert need no checkpoint;
+                                # another conf/model/planner name swaps it into the checkpoint's model (as ntt-eval)
+allow_untrained_planner: false  # true: run a learnt planner the checkpoint did not train (as ntt-eval)
+name: sim                       # names the run directory (with the traffic mode and the seed)
+seed: 0                         # seed_everything before the simulation
+run_name: ${name}_${sim.traffic}_seed${seed}  # run directory name (deterministic)
+device: cpu                     # torch device of the planner (cpu, cuda)
+progress: true                  # rich progress bar over the simulated steps
+animate: 3                      # GIFs of this many worst routes by CLS (worst<k>_route<i>.gif in the run directory)

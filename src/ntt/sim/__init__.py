@@ -1,0 +1,1 @@
+"""Closed-loop driving on the procedural world: ``ntt-sim`` (see docs/simulation.md)."""
