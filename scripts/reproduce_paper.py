@@ -13,7 +13,10 @@ What it does (each step resumes: a rerun skips finished trainings and evaluation
  4. the real nuScenes scenes (ScenarioNet reader, ``../shared/data``): zero-shot, and fine-tuned
     (2 folds: fine-tune on one scene, test on the other; both folds pooled);
  5. the navigation-robustness sweep (ntt, target_cmd, vad, nav_follow) with plots;
- 6. pictures (ntt-viz: ntt vs vad side by side, worst samples);
+ 6. closed loop (``ntt-sim``, docs/simulation.md): every planner of step 3 and the expert, each
+    seed, driven through the held-out towns with reactive traffic; the closed-loop table beside
+    the open-loop one, and whether their rankings agree;
+ 7. pictures (ntt-viz: ntt vs vad side by side, worst samples);
  and writes ``results/<preset>/``: tables.md (Tables 1-3, subsets, real scenes), robustness.md
  + nav_robustness.png, raw_metrics.csv (every value), times.md (wall time per step), findings.md
  (the findings with paired differences and their bootstrap intervals, docs/metrics.md).
@@ -52,9 +55,9 @@ from ntt.evaluation.tables import (
 from ntt.metrics.suite import EvalSuite
 from ntt.paths import REPO_ROOT, conf_dir
 
-PRESETS = {  # preset -> budget config (conf/budget) and seeds
-    "default": {"budget": "repro", "seeds": (0, 1, 2)},
-    "fast": {"budget": "repro_fast", "seeds": (0,)},
+PRESETS = {  # preset -> budget config (conf/budget), seeds and closed-loop routes (of 20 s)
+    "default": {"budget": "repro", "seeds": (0, 1, 2), "sim_routes": 20},
+    "fast": {"budget": "repro_fast", "seeds": (0,), "sim_routes": 4},
 }
 EXPERIMENTS = {  # learned planner -> its paper-row experiment (conf/experiment)
     "vad": "table1_vad",
@@ -84,6 +87,18 @@ TABLE1C = [
     Column("motion_mr", "MR (%)"),
 ]
 SUBSETS = ("all", "turning", "decision", "straight", "cmd_left", "cmd_right", "cmd_straight")
+EXPERT = "expert"  # ntt-sim's log replay through the tracker: the closed-loop ceiling
+CLOSED_LOOP = [
+    Column("cls", "CLS"),
+    Column("pdms", "PDMS"),
+    Column("no_at_fault_collisions", "NC"),
+    Column("drivable_area_compliance", "DAC"),
+    Column("ego_progress", "EP"),
+    Column("time_to_collision_within_bound", "TTC"),
+    Column("ego_is_comfortable", "C"),
+    Column("collisions_per_km", "col / km"),
+    Column("wrong_exit", "wrong exit"),
+]
 
 
 class Clock:
@@ -158,6 +173,7 @@ def main() -> None:
     ap.add_argument("--out", type=Path, help="results folder (default results/<preset>)")
     ap.add_argument("--no-real", action="store_true", help="skip the real-scene (ScenarioNet) tables")
     ap.add_argument("--no-robustness", action="store_true", help="skip the navigation-robustness sweep")
+    ap.add_argument("--no-sim", action="store_true", help="skip the closed-loop runs (ntt-sim)")
     args = ap.parse_args()
     preset_name = "fast" if args.fast else "default"
     preset = PRESETS[preset_name]
@@ -289,7 +305,27 @@ def main() -> None:
         records += [{**r, "dataset": "test", "perturbation": r["perturbation"].name} for r in robust]
         clock.step("navigation robustness", t0)
 
-    # 6. pictures
+    # 6. closed loop
+    if not args.no_sim:
+        t0 = time.perf_counter()
+        for (planner, seed), ckpt in [*models.items(), ((EXPERT, None), stage1_ckpt)]:
+            key = f"{planner}_seed{seed}" if seed is not None else planner
+            metrics = closed_loop(
+                ckpt, planner if seed is None else None, preset["sim_routes"], raw / "sim" / key
+            )
+            runs.setdefault("closed_loop", {}).setdefault(planner, []).append(metrics)
+            records.append(
+                {
+                    "dataset": "closed_loop",
+                    "planner": planner,
+                    "seed": seed,
+                    "perturbation": "none",
+                    "metrics": metrics,
+                }
+            )
+        clock.step(f"closed loop ({preset['sim_routes']} routes x 20 s per planner and seed)", t0)
+
+    # 7. pictures
     t0 = time.perf_counter()
     figures(models, seeds, out / "figures")
     clock.step("figures", t0)
@@ -301,6 +337,36 @@ def main() -> None:
     (out / "times.md").write_text(clock.table())
     print(clock.table())
     print(f"results: {out}")
+
+
+def closed_loop(ckpt: Path, planner: str | None, routes: int, out: Path) -> dict:
+    """``ntt-sim`` of ``ckpt`` (its own planner, or the rule-based ``planner``) on ``routes`` routes
+    with reactive traffic into ``out``; its metrics as ``all/<key>`` (cached in out/metrics.json)."""
+    done = out / "metrics.json"
+    if not done.is_file():
+        from ntt.cli.sim import run as simulate  # the closed-loop tool, run in this process
+
+        overrides = [f"ckpt_path={ckpt}", f"sim.num_routes={routes}", "progress=false", "animate=1"]
+        overrides += [f"paths.output_dir={out}"] + ([f"planner={planner}"] if planner else [])
+        with initialize_config_dir(config_dir=str(conf_dir()), version_base="1.3"):
+            simulate(compose("simulate", overrides=overrides))
+    return {f"all/{k}": v for k, v in json.loads(done.read_text()).items()}
+
+
+def rank_agreement(runs, planners: list[str]) -> str:
+    """Do open-loop L2 (lower is better) and closed-loop CLS (higher is better) rank the planners
+    alike? Spearman's rho over the planners' means (no ties assumed), and the two orders."""
+    l2 = {p: mean_std([m["all/l2_stp3_avg"] for m in runs["test"][p]])[0] for p in planners}
+    cls = {p: mean_std([m["all/cls"] for m in runs["closed_loop"][p]])[0] for p in planners}
+    by_l2, by_cls = sorted(planners, key=l2.get), sorted(planners, key=lambda p: -cls[p])
+    n = len(planners)
+    d2 = sum((by_l2.index(p) - by_cls.index(p)) ** 2 for p in planners)
+    rho = 1 - 6 * d2 / (n * (n * n - 1)) if n > 1 else math.nan
+    return (
+        f"Open loop (test L2 avg, best first): {', '.join(by_l2)}\n\n"
+        f"Closed loop (CLS, best first): {', '.join(by_cls)}\n\n"
+        f"Spearman's rho between the two rankings: {rho:.2f} (1: the same order, -1: reversed)\n"
+    )
 
 
 def finetune_real(models, seeds, tag, ego, raw, runs, records) -> None:
@@ -391,7 +457,7 @@ def findings(runs, per_sample) -> str:
         return mean_std([r.get(key, math.nan) for r in runs.get(dataset, {}).get(planner, [])])[0]
 
     lines = ["# The paper's findings, checked on these numbers (means over seeds)\n"]
-    for dataset in runs:
+    for dataset in (d for d in runs if d != "closed_loop"):
         lines.append(f"\n## {dataset}\n\n")
         l2 = {p: m(dataset, p, "all/l2_stp3_avg") for p in ("no_target", "ntt")}
         for mode in ("vad", "box"):
@@ -421,6 +487,23 @@ def findings(runs, per_sample) -> str:
                 "decision L2.\n\n",
                 paired_table(per_sample[dataset], PAIRED),
             ]
+    if "closed_loop" in runs:
+        c = {
+            p: {k: m("closed_loop", p, f"all/{k}") for k in ("cls", "collisions_per_km", "wrong_exit")}
+            for p in ("no_target", "ntt", "target_emb", "target_cmd")
+        }
+        fewer = c["ntt"]["collisions_per_km"] < c["no_target"]["collisions_per_km"]
+        order = c["ntt"]["cls"] > c["target_emb"]["cls"] > c["target_cmd"]["cls"]
+        lines += [
+            "\n## closed loop (ntt-sim, reactive traffic)\n\n",
+            f"- (a) target module: at-fault collisions per km {c['no_target']['collisions_per_km']:.2f} -> "
+            f"{c['ntt']['collisions_per_km']:.2f}, CLS {c['no_target']['cls']:.3f} -> {c['ntt']['cls']:.3f}: "
+            f"fewer collisions **{'holds' if fewer else 'does not hold'}**\n",
+            f"- (b) CLS path (ntt) {c['ntt']['cls']:.3f}, embedding {c['target_emb']['cls']:.3f}, command "
+            f"{c['target_cmd']['cls']:.3f}; wrong exits {c['ntt']['wrong_exit']:.2f} / "
+            f"{c['target_emb']['wrong_exit']:.2f} / {c['target_cmd']['wrong_exit']:.2f}: path > embedding > "
+            f"command **{'holds' if order else 'does not hold'}**\n",
+        ]
     return "".join(lines)
 
 
@@ -432,6 +515,8 @@ def write_tables(out: Path, runs, per_sample, preset: str, ego_status: str, seed
         "real_zero_shot": "real nuScenes scenes, zero-shot (trained on procedural towns only)",
         "real_fine_tuned": "real nuScenes scenes, fine-tuned "
         "(2 folds: tuned on one scene, tested on the other)",
+        "closed_loop": "closed loop: ntt-sim on the held-out towns, reactive traffic (docs/simulation.md; "
+        "CLS / PDMS and their sub-scores: docs/metrics.md, mean ± std over seeds of the mean over routes)",
     }
     lines = [
         f"# Results ({preset} preset, stage-2 seeds {list(seeds)}, ego status {ego_status.upper()}"
@@ -446,6 +531,14 @@ def write_tables(out: Path, runs, per_sample, preset: str, ego_status: str, seed
     ]
     for dataset, per in runs.items():
         rows = {p: per[p] for p in order if p in per}
+        if dataset == "closed_loop":
+            rows = {p: per[p] for p in [*order, EXPERT] if p in per}
+            lines += [
+                f"\n# {titles[dataset]}\n\n",
+                markdown_table(rows, CLOSED_LOOP, digits=3),
+                "\n" + rank_agreement(runs, [p for p in order if p in per and p in runs["test"]]),
+            ]
+            continue
         lines.append(f"\n# {titles.get(dataset, dataset)}\n")
         lines += [
             "\n## Table 1: all planners (L2 stp3, collision vad)\n\n",
