@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from hydra import compose, initialize_config_dir
 
-from ntt.cli.sim import run
+from ntt.cli.sim import route_plans, run
 from ntt.data.splits import sample_config
 from ntt.lit.config import conf_dir, plain
 from ntt.sim.config import SimConfig
@@ -109,3 +109,19 @@ def test_ntt_sim_drives_a_trained_checkpoint(tmp_path, e2e_ckpt):
 def test_a_learnt_planner_without_a_checkpoint_is_refused(tmp_path):
     with pytest.raises(ValueError, match="planner=ntt needs a checkpoint"):
         run(_compose("planner=ntt", out=tmp_path))
+
+
+def test_the_animated_plans_take_candidate_sets_of_any_size(data_cfg):
+    _, out = _drive(data_cfg, _expert, num_routes=1, traffic="log", route_s=1.0)
+    plan = np.tile(np.array([[1.0, 0.0]]), (1, 6, 1))
+    made = []
+    for n in (3, 5):  # the decoded centerlines give another number of candidates each re-plan
+        cand = np.arange(2 * n, dtype=np.float32).reshape(1, n, 2)
+        mask = np.arange(n)[None] < n - 1  # the last one padded
+        made.append(Plans(plan, cand, mask, cand[:, 0]))
+    out.plans = made
+    plans = route_plans(out, 0, 5)
+    assert [len(p.candidates) for p in plans] == [2, 4] and plans[1].step == 5
+    d = out.drives[0]
+    heading = np.array([np.cos(d.ego_yaw[5]), np.sin(d.ego_yaw[5])])
+    np.testing.assert_allclose(plans[1].xy[0], d.ego_xy[5] + heading, atol=1e-9)  # 1 m ahead, global

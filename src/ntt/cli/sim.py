@@ -37,7 +37,7 @@ from ntt.evaluation.tables import Column, markdown_table
 from ntt.lit.checkpoint import read_checkpoint
 from ntt.lit.logging import append_results
 from ntt.lit.module import NTTLitModule
-from ntt.sim.animation import animate_drive, plans_from_ego_frame
+from ntt.sim.animation import PlanAt, animate_drive, plans_from_ego_frame
 from ntt.sim.config import SimConfig
 from ntt.sim.drivers import EXPERT, Driver, ExpertDriver, ModelDriver, RulePlanner
 from ntt.sim.metrics import aggregate, score_drive
@@ -91,6 +91,18 @@ def _load(cfg: DictConfig) -> tuple[NTTLitModule | None, dict, str]:
     return module, OmegaConf.to_container(run_cfg.data, resolve=True), planner_name(run_cfg, cfg.planner)
 
 
+def route_plans(out: SimOutput, route: int, replan_steps: int) -> list[PlanAt]:
+    """Route ``route``'s plans of the run, with the target planners' candidates and choices, as the
+    global :class:`PlanAt` the animation draws."""
+    made = out.plans
+    plans = np.stack([p.plan[route] for p in made])
+    candidates = targets = None
+    if made[0].target_candidates is not None:
+        candidates = [p.target_candidates[route][p.target_mask[route]] for p in made]
+        targets = np.stack([p.target_point[route] for p in made])
+    return plans_from_ego_frame(out.drives[route], plans, replan_steps, candidates, targets)
+
+
 def animate_worst(
     out: SimOutput, rows: list[dict], sim: SimConfig, name: str, count: int, out_dir: Path
 ) -> list[Path]:
@@ -98,23 +110,10 @@ def animate_worst(
     order = sorted(range(len(rows)), key=lambda i: (rows[i]["cls"], rows[i]["pdms"]))[:count]
     paths = []
     for k, i in enumerate(order):
-        made = out.plans
-
-        def stack(key: str, made=made, i=i):
-            values = [getattr(p, key) for p in made]
-            return None if values[0] is None else np.stack([v[i] for v in values])
-
-        plans = plans_from_ego_frame(
-            out.drives[i],
-            stack("plan"),
-            sim.replan_steps,
-            stack("target_candidates"),
-            stack("target_mask"),
-            stack("target_point"),
-        )
         r = rows[i]
         title = f"{name}, route {r['route']} (seed {r['seed']}): CLS {r['cls']:.2f}, PDMS {r['pdms']:.2f}"
-        paths.append(animate_drive(out.drives[i], out_dir / f"worst{k}_route{r['route']}.gif", plans, title))
+        path = out_dir / f"worst{k}_route{r['route']}.gif"
+        paths.append(animate_drive(out.drives[i], path, route_plans(out, i, sim.replan_steps), title))
     return paths
 
 

@@ -90,14 +90,13 @@ def plans_from_ego_frame(
     drive: Drive,
     plans: np.ndarray,
     replan_steps: int,
-    candidates: np.ndarray | None = None,
-    candidate_mask: np.ndarray | None = None,
+    candidates: Sequence[np.ndarray] | None = None,
     targets: np.ndarray | None = None,
 ) -> list[PlanAt]:
     """The route's plans (J, K, 2), plan j made at step ``j * replan_steps`` in the ego frame of the
     simulated pose there (x forward, y left, m; the planners' contract), as global :class:`PlanAt`;
-    with a target planner's candidates (J, N, 2) (those of ``candidate_mask`` (J, N) bool) and
-    chosen targets (J, 2) in the same frames."""
+    with a target planner's candidates (J arrays (N_j, 2): their number changes from plan to plan)
+    and chosen targets (J, 2) in the same frames."""
     plans = np.asarray(plans, dtype=np.float64)
     if plans.ndim != 3 or plans.shape[2] != 2:
         raise ValueError(f"plans must be (J, K, 2), got {plans.shape}")
@@ -107,10 +106,7 @@ def plans_from_ego_frame(
     out = []
     for j, (s, p) in enumerate(zip(steps, plans, strict=True)):
         pose = (drive.ego_xy[s], float(drive.ego_yaw[s]))
-        cand = None
-        if candidates is not None:
-            keep = candidates[j] if candidate_mask is None else candidates[j][candidate_mask[j]]
-            cand = from_ego(np.asarray(keep, np.float64), *pose)
+        cand = None if candidates is None else from_ego(np.asarray(candidates[j], np.float64), *pose)
         target = None if targets is None else from_ego(np.asarray(targets[j], np.float64), *pose)
         out.append(PlanAt(int(s), from_ego(p, *pose), cand, target))
     return out
