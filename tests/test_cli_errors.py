@@ -107,3 +107,13 @@ def test_search_whose_trials_all_fail_lists_them(data_root, tmp_path):
     rows = list(csv.DictReader((sweep / "results.csv").open()))
     assert [r["status"] for r in rows] == ["failed"]
     assert rows[0]["error"].startswith("optimized_metric=val/all/target_mis was not logged (closest: ")
+
+
+def test_ntt_sim_sweep_writes_one_table_and_a_learnt_planner_needs_a_checkpoint(tmp_path):
+    args = ["sim.num_routes=1", "sim.route_s=1", "animate=0", "progress=false", f"paths.log_dir={tmp_path}"]
+    proc = run("ntt-sim", "-m", "planner=const_vel,expert", *args, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    rows = list(csv.DictReader((tmp_path / "sim" / "multirun" / "sim" / "results.csv").open()))
+    assert [r["planner"] for r in rows] == ["const_vel", "expert"] and all(r["cls"] for r in rows)
+    line = error_line(run("ntt-sim", "planner=ntt", *args, cwd=tmp_path), "ntt-sim")
+    assert "planner=ntt needs a checkpoint (ckpt_path=)" in line

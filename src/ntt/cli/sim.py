@@ -12,7 +12,8 @@ planners (``const_vel``, ``nav_follow``, ``expert``) read no scene and run witho
 a checkpoint they take its data config, without one ``conf/data/procedural``. Written to this run's directory
 (``logs/sim/<name>_<traffic>_seed<seed>``): ``routes.csv`` (one row per route: its seed, whether
 the expert turns, every score), ``metrics.json`` (the aggregates: mean and ``_std`` over routes),
-``metrics.md``, one row of ``results.csv`` / ``results.md`` per run, and an animated GIF of each
+``metrics.md``, one row of ``results.csv`` / ``results.md`` per run (in the sweep directory for
+``-m``: one table for the sweep), and an animated GIF of each
 of the ``animate`` worst routes by CLS (then PDMS): ``worst<k>_route<i>.gif``
 (:func:`ntt.sim.animation.animate_drive`).
 """
@@ -35,7 +36,7 @@ from ntt.data.splits import sample_config
 from ntt.evaluation.loading import compose_train, load_module, planner_config, saved_config
 from ntt.evaluation.tables import Column, markdown_table
 from ntt.lit.checkpoint import read_checkpoint
-from ntt.lit.logging import append_results
+from ntt.lit.logging import append_results, results_dir
 from ntt.lit.module import NTTLitModule
 from ntt.sim.animation import PlanAt, animate_drive, plans_from_ego_frame
 from ntt.sim.config import SimConfig
@@ -161,7 +162,7 @@ def run(cfg: DictConfig) -> dict[str, float]:
     (out_dir / "metrics.md").write_text(head + table)
     row = {"ckpt": str(cfg.ckpt_path), "planner": driver.name, "traffic": sim.traffic, "tracker": sim.tracker}
     row.update({k: round(v, 6) for k, v in metrics.items() if not k.endswith("_std")})
-    append_results(out_dir, row, stem="results")
+    append_results(results_dir(out_dir), row, stem="results")
     for path in animate_worst(out, rows, sim, driver.name, int(cfg.animate), out_dir):
         log.info("wrote %s", path)
     print(head + table)

@@ -24,7 +24,6 @@ from typing import Any
 import hydra
 import lightning.pytorch as pl
 from hydra.core.hydra_config import HydraConfig
-from hydra.types import RunMode
 from lightning.pytorch.loggers import Logger, WandbLogger
 from omegaconf import DictConfig, OmegaConf
 
@@ -32,7 +31,7 @@ from ntt.cli.errors import ntt_main, one_line
 from ntt.lit.checkpoint import Progress, init_from, read_checkpoint, resolve_resume
 from ntt.lit.config import adapt_to_planner, check_config, plain
 from ntt.lit.csv_logger import ResumableCSVLogger
-from ntt.lit.logging import append_results, is_table_metric, wandb_run_id
+from ntt.lit.logging import append_results, is_table_metric, results_dir, wandb_run_id
 from ntt.lit.module import NTTLitModule
 from ntt.lit.optimized_metric import OptimizedMetricCheck, best_metrics, optimized_value
 
@@ -76,13 +75,6 @@ def results_row(cfg: DictConfig, trainer: pl.Trainer, metrics: dict[str, float])
         value = optimized_value(cfg.optimized_metric, metrics | best_metrics(trainer))
         row[cfg.optimized_metric] = round(value, 6)
     return row
-
-
-def results_dir(run_dir: Path) -> Path:
-    """The sweep directory in a multirun (one table for every job), else the run directory."""
-    if HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN:
-        return Path(HydraConfig.get().sweep.dir)
-    return run_dir
 
 
 def train(cfg: DictConfig) -> dict[str, float]:

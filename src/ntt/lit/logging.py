@@ -12,6 +12,8 @@ from typing import Any
 
 import lightning.pytorch as pl
 import matplotlib
+from hydra.core.hydra_config import HydraConfig
+from hydra.types import RunMode
 from lightning.pytorch.loggers import TensorBoardLogger, WandbLogger
 from torch import Tensor
 
@@ -96,6 +98,13 @@ def is_table_metric(key: str) -> bool:
     split, _, name = key.partition("/")
     last = name.split("/")[-1]
     return split in ("val", "test") and (name == "loss" or last == "n" or last.startswith(("l2_", "col_")))
+
+
+def results_dir(run_dir: Path) -> Path:
+    """The sweep directory in a multirun (one table for every job), else the run directory."""
+    if HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN:
+        return Path(HydraConfig.get().sweep.dir)
+    return run_dir
 
 
 def append_results(table_dir: str | Path, row: Mapping[str, Any], stem: str = "results") -> Path:
