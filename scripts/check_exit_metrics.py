@@ -17,10 +17,10 @@ import torch
 from torch.utils.data import DataLoader
 
 from ntt.data.dataset import ShardDataset, collate_samples
-from ntt.evaluation.nav_perturb import NavPerturbation, perturb_batch
 from ntt.metrics.suite import EvalSuite
 from ntt.model.planner.nav_follow import nav_follow_plan
 from ntt.planning import constant_velocity_plan
+from ntt.planning.nav_perturb import NavPerturbation, perturb_batch
 
 PLANS = {
     "ground truth": lambda b: b["ego_future"][..., :2],

@@ -11,10 +11,10 @@ import pytest
 import torch
 from tiny_run import compose_train
 
-from ntt.evaluation.nav_perturb import NavPerturbation
 from ntt.evaluation.runner import MODEL, evaluate, evaluate_perturbations
 from ntt.lit.module import NTTLitModule
 from ntt.metrics.suite import EvalSuite
+from ntt.planning.nav_perturb import NavPerturbation
 
 
 @pytest.fixture(scope="module")

@@ -6,9 +6,9 @@ import math
 
 import pytest
 
-from ntt.evaluation.nav_perturb import NavPerturbation
 from ntt.evaluation.robustness import curves, family_of, perturbation_grid
 from ntt.evaluation.tables import Column, format_cell, markdown_table, mean_std, subset_table, write_long_csv
+from ntt.planning.nav_perturb import NavPerturbation
 
 
 def test_mean_std_is_the_sample_std_and_skips_nan():

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 
-from ntt.evaluation.nav_perturb import (
+from ntt.planning.nav_perturb import (
     NavPerturbation,
     drop_points,
     dropped_mask,

@@ -31,12 +31,12 @@ from omegaconf import DictConfig, OmegaConf
 from ntt.cli.errors import ntt_main
 from ntt.data.splits import SPLITS  # train too: to tell underfitting from poor generalisation
 from ntt.evaluation.loading import load_module
-from ntt.evaluation.nav_perturb import NavPerturbation
 from ntt.evaluation.runner import MODEL
 from ntt.evaluation.runner import evaluate as run_suite
 from ntt.evaluation.tables import Column, horizon_columns, markdown_table
 from ntt.lit.logging import append_results
 from ntt.metrics.suite import EvalSuite
+from ntt.planning.nav_perturb import NavPerturbation
 
 log = logging.getLogger(__name__)
 MAIN = [*horizon_columns("l2_stp3", "L2", "m"), *horizon_columns("col_box", "col box", "%")]

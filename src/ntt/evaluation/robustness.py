@@ -16,8 +16,8 @@ from collections.abc import Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
 
-from ntt.evaluation.nav_perturb import NavPerturbation
 from ntt.evaluation.tables import format_cell, mean_std
+from ntt.planning.nav_perturb import NavPerturbation
 
 FAMILIES = {  # family -> (NavPerturbation field, x-axis label)
     "lateral": ("lateral_m", "lateral bias (m)"),

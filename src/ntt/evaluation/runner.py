@@ -3,7 +3,7 @@
 Outside Lightning on purpose: the same loop serves ``ntt-eval``, the navigation-robustness sweep,
 ``ntt-viz`` and ``scripts/reproduce_paper.py``, and it is a plain ``torch.inference_mode`` pass
 (no trainer start-up per evaluation). The model sees the batch's navigation path, perturbed when a
-:class:`~ntt.evaluation.nav_perturb.NavPerturbation` is given; the heading metric is always
+:class:`~ntt.planning.nav_perturb.NavPerturbation` is given; the heading metric is always
 judged against the CLEAN path. Besides the model, each evaluation scores the reference plans
 (:data:`ntt.planning.REFERENCE_PLANS`: ``const_vel``) on the same samples.
 
@@ -30,12 +30,12 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from torch import Tensor, nn
 
 from ntt.data.dataset import raster_to_float
-from ntt.evaluation.nav_perturb import NavPerturbation, perturb_batch
 from ntt.metrics.per_sample import sample_scores
 from ntt.metrics.subsets import subset_masks
 from ntt.metrics.suite import EvalSuite
 from ntt.model.ntt_model import NTTModel
 from ntt.planning import CONST_VEL, REFERENCE_PLANS
+from ntt.planning.nav_perturb import NavPerturbation, perturb_batch
 
 MODEL = "model"  # result key of the evaluated model
 

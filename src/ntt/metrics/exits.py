@@ -17,7 +17,7 @@ Keys (only samples with a full 3 s future count, as for the planning metrics):
   the samples where even the GT ends before the exits part (derived from the GT future: an
   evaluation subset, never a model input). Only when ``update`` gets the GT (``gt``);
 * ``exit_swap_follow`` (%): of the decision samples whose navigation path was swapped for
-  another exit's (``nav_exit`` (B,) int64 > 0, :func:`ntt.evaluation.nav_perturb.swap_exit`),
+  another exit's (``nav_exit`` (B,) int64 > 0, :func:`ntt.planning.nav_perturb.swap_exit`),
   those whose plan exit is the swapped-in exit; only where a path was swapped (the key is left
   out otherwise, so that evaluations without the swap, training validation among them, do not
   log a value that cannot exist).

@@ -155,7 +155,7 @@ class EvalSuite(nn.Module):
         ``reference_nav`` (B, P, 2) the path the heading error is judged against (default
         ``batch['nav_path']``; pass the CLEAN path when the model saw a perturbed one).
         ``batch['nav_exit']`` (B,) int64, where present, is the exit whose path the model saw
-        (0: the route's; :func:`ntt.evaluation.nav_perturb.swap_exit`)."""
+        (0: the route's; :func:`ntt.planning.nav_perturb.swap_exit`)."""
         if self.perception:
             missing = [k for k in PERCEPTION_OUTPUTS if k not in outputs]
             if missing:
