@@ -22,3 +22,10 @@ run_name: ${name}_${sim.traffic}_seed${seed}  # run directory name (deterministi
 device: cpu                     # torch device of the planner (cpu, cuda)
 progress: true                  # rich progress bar over the simulated steps
 animate: 3                      # GIFs of this many worst routes by CLS (worst<k>_route<i>.gif in the run directory)
+perturbation:                   # test-time navigation-path error (ntt.planning.nav_perturb.NavPerturbation), drawn once per route
+  lateral_m: 0.0                # lateral bias (m), side drawn per route
+  longitudinal_m: 0.0           # shift along the path (m)
+  drop_points: 0                # interior path points replaced by interpolation
+  wrong_turn: false             # mirror the route's next turn (or add one)
+  exit_swap: false              # refused here: an open-loop counterfactual (decision key frames only)
+  seed: 0                       # seeds the per-route choices

@@ -13,6 +13,7 @@ from hydra import compose, initialize_config_dir
 from ntt.cli.sim import route_plans, run
 from ntt.data.splits import sample_config
 from ntt.lit.config import conf_dir, plain
+from ntt.planning.nav_perturb import NavPerturbation
 from ntt.sim.config import SimConfig
 from ntt.sim.drivers import ExpertDriver, Plans
 from ntt.sim.metrics import score_drive
@@ -125,3 +126,46 @@ def test_the_animated_plans_take_candidate_sets_of_any_size(data_cfg):
     d = out.drives[0]
     heading = np.array([np.cos(d.ego_yaw[5]), np.sin(d.ego_yaw[5])])
     np.testing.assert_allclose(plans[1].xy[0], d.ego_xy[5] + heading, atol=1e-9)  # 1 m ahead, global
+
+
+class Recorder:
+    """Stands still and keeps the navigation paths it was given."""
+
+    name = "recorder"
+
+    def __init__(self):
+        self.paths = []
+
+    def plan(self, batch, step, observers) -> Plans:
+        self.paths.append(batch["nav_path"].numpy().copy())
+        return Stand().plan(batch, step, observers)
+
+
+def test_a_navigation_error_is_drawn_once_per_route(data_cfg):
+    runs = {}
+    for lateral in (0.0, 5.0):
+        rec = Recorder()
+        cfg = SimConfig(num_routes=4, route_s=2.0)
+        routes = make_routes(data_cfg, cfg)
+        simulate(
+            routes, rec, cfg, sample_config(data_cfg), progress=False, perturbation=NavPerturbation(lateral)
+        )
+        runs[lateral] = np.stack(rec.paths)  # (re-plans, R, m + 1, 2)
+    shift = runs[5.0] - runs[0.0]
+    side = np.sign(shift[:, :, 0, 1])  # the first point's shift: to the left (+) or right of the ego
+    np.testing.assert_allclose(np.linalg.norm(shift[:, :, 0], axis=-1), 5.0, atol=0.5)
+    assert (side == side[:1]).all()  # the same side at every re-plan
+    assert len(np.unique(side[0])) == 2  # and not the same for every route
+
+
+def test_the_exit_swap_has_no_closed_loop_meaning(data_cfg):
+    routes = make_routes(data_cfg, SimConfig(num_routes=1, route_s=1.0))
+    with pytest.raises(ValueError, match="perturbation.exit_swap is an open-loop counterfactual"):
+        simulate(
+            routes,
+            Stand(),
+            SimConfig(num_routes=1, route_s=1.0),
+            sample_config(data_cfg),
+            progress=False,
+            perturbation=NavPerturbation(exit_swap=True),
+        )

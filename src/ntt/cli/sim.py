@@ -4,6 +4,7 @@
     ntt-sim ckpt_path=... planner=nav_follow sim.traffic=log
     ntt-sim planner=const_vel                   # rule-based planners need no checkpoint
     ntt-sim planner=expert sim.traffic=log      # the expert's log driven through the tracker
+    ntt-sim ckpt_path=... perturbation.lateral_m=5   # a wrong navigation path, one draw per route
 
 A checkpoint is loaded as ``ntt-eval`` loads it (:func:`ntt.evaluation.loading.load_module`: its
 saved config checked, ``planner=`` swaps another learnt planner in); its data config gives the
@@ -38,12 +39,13 @@ from ntt.evaluation.tables import Column, markdown_table
 from ntt.lit.checkpoint import read_checkpoint
 from ntt.lit.logging import append_results, results_dir
 from ntt.lit.module import NTTLitModule
+from ntt.planning.nav_perturb import NavPerturbation
 from ntt.sim.animation import PlanAt, animate_drive, plans_from_ego_frame
 from ntt.sim.config import SimConfig
 from ntt.sim.drivers import EXPERT, Driver, ExpertDriver, ModelDriver, RulePlanner
 from ntt.sim.metrics import aggregate, score_drive
 from ntt.sim.routes import SimRoute, make_routes
-from ntt.sim.simulator import SimOutput, simulate
+from ntt.sim.simulator import SimOutput, check_perturbation, simulate
 
 log = logging.getLogger(__name__)
 RULE_BASED = ("const_vel", "nav_follow", EXPERT)
@@ -125,7 +127,11 @@ def run(cfg: DictConfig) -> dict[str, float]:
     module, data_cfg, name = _load(cfg)
     routes = make_routes(data_cfg, sim)
     driver = _driver(cfg, routes, module, name)
-    out = simulate(routes, driver, sim, sample_config(data_cfg), progress=bool(cfg.progress))
+    perturbation = NavPerturbation(**OmegaConf.to_container(cfg.perturbation))
+    check_perturbation(perturbation)
+    out = simulate(
+        routes, driver, sim, sample_config(data_cfg), progress=bool(cfg.progress), perturbation=perturbation
+    )
     rows = []
     for r, drive in zip(routes, out.drives, strict=True):
         rows.append({"route": r.job.index, "seed": r.job.seed, "turns": float(r.turns), **score_drive(drive)})
@@ -156,11 +162,13 @@ def run(cfg: DictConfig) -> dict[str, float]:
     (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=1))
     head = (
         f"# {driver.name}, closed loop: {len(routes)} routes x {sim.route_s:.0f} s of {sim.split}, "
-        f"traffic {sim.traffic}, tracker {sim.tracker}, re-plan every {sim.replan_s} s\n\n"
+        f"traffic {sim.traffic}, tracker {sim.tracker}, re-plan every {sim.replan_s} s, "
+        f"navigation path {perturbation.name}\n\n"
     )
     table = markdown_table({driver.name: [{f"all/{k}": v for k, v in metrics.items()}]}, MAIN, digits=3)
     (out_dir / "metrics.md").write_text(head + table)
     row = {"ckpt": str(cfg.ckpt_path), "planner": driver.name, "traffic": sim.traffic, "tracker": sim.tracker}
+    row["perturbation"] = perturbation.name
     row.update({k: round(v, 6) for k, v in metrics.items() if not k.endswith("_std")})
     append_results(results_dir(out_dir), row, stem="results")
     for path in animate_worst(out, rows, sim, driver.name, int(cfg.animate), out_dir):

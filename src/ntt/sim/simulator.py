@@ -4,7 +4,8 @@ per re-plan on the batch of all routes.
 Per step t of the route (from :attr:`SimConfig.start_step`, the expert's logged state there):
 
 1. at a re-plan (every ``replan_s``): each route's observation at t (:mod:`ntt.sim.observation`),
-   collated into one batch; the driver's plans (R, 6, 2); each becomes a reference trajectory
+   collated into one batch (its navigation path perturbed where a test-time error is asked for:
+   :func:`route_perturbed`); the driver's plans (R, 6, 2); each becomes a reference trajectory
    starting at the current simulated state (:func:`ntt.sim.reference.reference_from_plan`);
 2. the tracker steps the ego along its reference to t + 1 (:mod:`ntt.sim.tracker`, a kinematic
    bicycle: :mod:`ntt.sim.vehicle`);
@@ -22,9 +23,11 @@ from dataclasses import dataclass
 
 import numpy as np
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+from torch import Tensor
 
 from ntt.data.dataset import collate_samples
 from ntt.frames import SIM_DT, wrap_angle
+from ntt.planning.nav_perturb import NavPerturbation, perturb_batch
 from ntt.sample.config import SampleConfig
 from ntt.scenario.schema import Tracks
 from ntt.sim.config import SimConfig
@@ -84,6 +87,28 @@ def start_state(routes: Sequence[SimRoute], step: int, params: BicycleParams) ->
     return VehicleState.from_poses(xy, yaw, speed, steer=steer)
 
 
+def check_perturbation(p: NavPerturbation | None) -> None:
+    """ValueError for a navigation error that has no closed-loop meaning (the exit swap replaces the
+    path on decision key frames only: an open-loop counterfactual)."""
+    if p is not None and p.exit_swap:
+        raise ValueError(
+            "perturbation.exit_swap is an open-loop counterfactual (the path through another exit on "
+            "decision key frames only); in closed loop use perturbation.wrong_turn"
+        )
+
+
+def route_perturbed(batch: dict[str, Tensor], p: NavPerturbation | None) -> dict[str, Tensor]:
+    """The batch with its ``nav_path`` perturbed by ``p`` (:func:`ntt.planning.nav_perturb.perturb_batch`),
+    its random choices (the side of a lateral bias, the dropped points) drawn once per route: from
+    ``meta`` with its step set to 0, so a route keeps one error for the whole drive."""
+    if p is None or p.is_identity:
+        return batch
+    check_perturbation(p)
+    keyed = batch["meta"].clone()
+    keyed[:, 1] = 0
+    return {**perturb_batch({**batch, "meta": keyed}, p), "meta": batch["meta"]}
+
+
 def simulate(
     routes: Sequence[SimRoute],
     driver: Driver,
@@ -91,8 +116,12 @@ def simulate(
     sample_cfg: SampleConfig,
     params: BicycleParams | None = None,
     progress: bool = True,
+    perturbation: NavPerturbation | None = None,
 ) -> SimOutput:
-    """Drive every route with ``driver`` (see the module docstring)."""
+    """Drive every route with ``driver`` (see the module docstring); ``perturbation``: a test-time
+    error of the navigation path the driver is given (the route to follow and its scores keep the
+    true one)."""
+    check_perturbation(perturbation)
     params = params or BicycleParams()
     first, n = sim.start_step, sim.route_steps
     traffic = [TRAFFIC[sim.traffic](r.log.agents, r.log.map, first) for r in routes]
@@ -109,7 +138,7 @@ def simulate(
         for k in range(n):
             t = first + k
             if k % sim.replan_steps == 0:
-                batch = collate_samples([o.observe(t) for o in observers])
+                batch = route_perturbed(collate_samples([o.observe(t) for o in observers]), perturbation)
                 tick = time.perf_counter()
                 made = driver.plan(batch, t, observers)
                 planner_s += time.perf_counter() - tick
