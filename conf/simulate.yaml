@@ -27,5 +27,5 @@ perturbation:                   # test-time navigation-path error (ntt.planning.
   longitudinal_m: 0.0           # shift along the path (m)
   drop_points: 0                # interior path points replaced by interpolation
   wrong_turn: false             # mirror the route's next turn (or add one)
-  exit_swap: false              # refused here: an open-loop counterfactual (decision key frames only)
+  exit_swap: false              # the path through another exit of the route's first junction, the whole drive
   seed: 0                       # seeds the per-route choices

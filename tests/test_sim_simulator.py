@@ -13,9 +13,10 @@ from hydra import compose, initialize_config_dir
 from ntt.cli.sim import route_plans, run
 from ntt.data.splits import sample_config
 from ntt.lit.config import conf_dir, plain
+from ntt.model.planner.nav_follow import NavFollowPlanner
 from ntt.planning.nav_perturb import NavPerturbation
 from ntt.sim.config import SimConfig
-from ntt.sim.drivers import ExpertDriver, Plans
+from ntt.sim.drivers import ExpertDriver, Plans, RulePlanner
 from ntt.sim.metrics import score_drive
 from ntt.sim.routes import make_routes
 from ntt.sim.simulator import simulate
@@ -158,14 +159,17 @@ def test_a_navigation_error_is_drawn_once_per_route(data_cfg):
     assert len(np.unique(side[0])) == 2  # and not the same for every route
 
 
-def test_the_exit_swap_has_no_closed_loop_meaning(data_cfg):
-    routes = make_routes(data_cfg, SimConfig(num_routes=1, route_s=1.0))
-    with pytest.raises(ValueError, match="perturbation.exit_swap is an open-loop counterfactual"):
-        simulate(
-            routes,
-            Stand(),
-            SimConfig(num_routes=1, route_s=1.0),
-            sample_config(data_cfg),
-            progress=False,
-            perturbation=NavPerturbation(exit_swap=True),
-        )
+def test_the_exit_swap_leads_a_path_follower_through_another_exit(data_cfg):
+    cfg = SimConfig(num_routes=4)
+    routes = make_routes(data_cfg, cfg)
+    follower = RulePlanner(NavFollowPlanner(), "nav_follow")  # the navigation path's shape, no scene
+    swap = NavPerturbation(exit_swap=True)
+    out = simulate(routes, follower, cfg, sample_config(data_cfg), progress=False, perturbation=swap)
+    assert all(out.swapped)  # every route has a junction ahead with another exit
+    assert sum(score_drive(d)["wrong_exit"] for d in out.drives) >= 3  # it leaves the route there
+    clean = simulate(routes, follower, cfg, sample_config(data_cfg), progress=False)
+    assert sum(score_drive(d)["wrong_exit"] for d in clean.drives) == 0
+    expert = simulate(
+        routes, _expert(routes), cfg, sample_config(data_cfg), progress=False, perturbation=swap
+    )
+    assert sum(score_drive(d)["wrong_exit"] for d in expert.drives) == 0  # it reads no path

@@ -5,6 +5,7 @@
     ntt-sim planner=const_vel                   # rule-based planners need no checkpoint
     ntt-sim planner=expert sim.traffic=log      # the expert's log driven through the tracker
     ntt-sim ckpt_path=... perturbation.lateral_m=5   # a wrong navigation path, one draw per route
+    ntt-sim ckpt_path=... perturbation.exit_swap=true   # the path through another exit, whole drive
 
 A checkpoint is loaded as ``ntt-eval`` loads it (:func:`ntt.evaluation.loading.load_module`: its
 saved config checked, ``planner=`` swaps another learnt planner in); its data config gives the
@@ -45,7 +46,7 @@ from ntt.sim.config import SimConfig
 from ntt.sim.drivers import EXPERT, Driver, ExpertDriver, ModelDriver, RulePlanner
 from ntt.sim.metrics import aggregate, score_drive
 from ntt.sim.routes import SimRoute, make_routes
-from ntt.sim.simulator import SimOutput, check_perturbation, simulate
+from ntt.sim.simulator import SimOutput, simulate
 
 log = logging.getLogger(__name__)
 RULE_BASED = ("const_vel", "nav_follow", EXPERT)
@@ -128,14 +129,19 @@ def run(cfg: DictConfig) -> dict[str, float]:
     routes = make_routes(data_cfg, sim)
     driver = _driver(cfg, routes, module, name)
     perturbation = NavPerturbation(**OmegaConf.to_container(cfg.perturbation))
-    check_perturbation(perturbation)
     out = simulate(
         routes, driver, sim, sample_config(data_cfg), progress=bool(cfg.progress), perturbation=perturbation
     )
     rows = []
-    for r, drive in zip(routes, out.drives, strict=True):
-        rows.append({"route": r.job.index, "seed": r.job.seed, "turns": float(r.turns), **score_drive(drive)})
+    for r, drive, swapped in zip(routes, out.drives, out.swapped, strict=True):
+        rows.append(
+            {"route": r.job.index, "seed": r.job.seed, "turns": float(r.turns), **score_drive(drive)}
+            | ({"swapped": float(swapped)} if perturbation.exit_swap else {})
+        )
     metrics = aggregate([{k: v for k, v in row.items() if k not in ("route", "seed")} for row in rows])
+    if perturbation.exit_swap:  # the swapped routes whose drive left the route where the path did
+        followed = [row["wrong_exit"] for row in rows if row["swapped"]]
+        metrics["exit_swap_follow"] = float(np.mean(followed)) if followed else float("nan")
     metrics.update(
         {
             "routes": float(len(routes)),

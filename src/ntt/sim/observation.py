@@ -26,6 +26,7 @@ from ntt.frames import FUTURE_FRAMES, KEYFRAME_DT, to_ego
 from ntt.geometry import arc_length, interpolate_at
 from ntt.sample.builder import ScenarioContext, samples_at
 from ntt.sample.config import SampleConfig
+from ntt.sample.decision import route_positions
 from ntt.sample.labels import command_from_future
 from ntt.scenario.schema import EgoTrack, Scenario, Tracks
 
@@ -77,6 +78,25 @@ class RouteObserver:
             log.scenario_id, log.source, log.dt, log.map, agents, self.ego, log.route, dict(log.meta)
         )
         self.nav_at: int | None = None
+
+    def swap_exit(self, step: int, seed: int) -> bool:
+        """The closed-loop exit swap: from now on the navigation path is that of the route through
+        another legal exit of the first junction ahead (with two or more exits) of the ego at
+        ``step``, drawn from (``seed``, route index) among its other exits; the same road-level
+        path and noise up to the junction (:mod:`ntt.sample.decision`, ``exit_nav``). The route
+        the drive is scored against is unchanged. False (nothing swapped) where the route has no
+        such junction ahead."""
+        dec = self.ctx.decision
+        here = route_positions(dec.poly, self.ego.xy[step][None], self.ego.yaw[step : step + 1])[0]
+        for j, junction in enumerate(dec.junctions):
+            exits = dec.exits(j) if junction.entry_s > here and len(junction.exits) >= 2 else None
+            if exits is not None and len(exits.navs) >= 2:
+                pick = 1 + int(
+                    np.random.default_rng([seed, self.scenario_index]).integers(len(exits.navs) - 1)
+                )
+                self.ctx.nav, self.nav_at = exits.navs[pick], None
+                return True
+        return False
 
     def write_ego(self, step: int, xy: np.ndarray, yaw: float, speed: float) -> None:
         """The simulated ego at ``step``: box centre (2,) m, yaw rad, speed m/s along the heading."""

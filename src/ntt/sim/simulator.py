@@ -17,6 +17,7 @@ the expert's log over the route's steps) for the scores of :mod:`ntt.sim.metrics
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -51,6 +52,7 @@ class SimOutput:
     plans: list[Plans]  # per re-plan, in the ego frame of each route's pose there
     seconds: float  # wall time of the simulation (observations, planner, tracker, traffic)
     planner_seconds: float  # of which in the driver
+    swapped: list[bool]  # per route: its navigation path leads through another exit (the exit swap)
 
     @property
     def simulated_s(self) -> float:
@@ -87,26 +89,18 @@ def start_state(routes: Sequence[SimRoute], step: int, params: BicycleParams) ->
     return VehicleState.from_poses(xy, yaw, speed, steer=steer)
 
 
-def check_perturbation(p: NavPerturbation | None) -> None:
-    """ValueError for a navigation error that has no closed-loop meaning (the exit swap replaces the
-    path on decision key frames only: an open-loop counterfactual)."""
-    if p is not None and p.exit_swap:
-        raise ValueError(
-            "perturbation.exit_swap is an open-loop counterfactual (the path through another exit on "
-            "decision key frames only); in closed loop use perturbation.wrong_turn"
-        )
-
-
 def route_perturbed(batch: dict[str, Tensor], p: NavPerturbation | None) -> dict[str, Tensor]:
-    """The batch with its ``nav_path`` perturbed by ``p`` (:func:`ntt.planning.nav_perturb.perturb_batch`),
-    its random choices (the side of a lateral bias, the dropped points) drawn once per route: from
-    ``meta`` with its step set to 0, so a route keeps one error for the whole drive."""
-    if p is None or p.is_identity:
+    """The batch with its ``nav_path`` perturbed by ``p``'s path errors
+    (:func:`ntt.planning.nav_perturb.perturb_batch`; its exit swap is the route's, made once:
+    :meth:`RouteObserver.swap_exit`), their random choices (the side of a lateral bias, the dropped
+    points) drawn once per route: from ``meta`` with its step set to 0, so a route keeps one error
+    for the whole drive."""
+    if p is None or not p.moves_path:
         return batch
-    check_perturbation(p)
     keyed = batch["meta"].clone()
     keyed[:, 1] = 0
-    return {**perturb_batch({**batch, "meta": keyed}, p), "meta": batch["meta"]}
+    path_only = dataclasses.replace(p, exit_swap=False)
+    return {**perturb_batch({**batch, "meta": keyed}, path_only), "meta": batch["meta"]}
 
 
 def simulate(
@@ -120,8 +114,8 @@ def simulate(
 ) -> SimOutput:
     """Drive every route with ``driver`` (see the module docstring); ``perturbation``: a test-time
     error of the navigation path the driver is given (the route to follow and its scores keep the
-    true one)."""
-    check_perturbation(perturbation)
+    true one; its exit swap: the path through another exit of the route's first junction, for the
+    whole drive, on the routes that have one: ``SimOutput.swapped``)."""
     params = params or BicycleParams()
     first, n = sim.start_step, sim.route_steps
     traffic = [TRAFFIC[sim.traffic](r.log.agents, r.log.map, first) for r in routes]
@@ -131,6 +125,8 @@ def simulate(
     ]
     tracker = TRACKERS[sim.tracker](params)
     state = start_state(routes, first, params)
+    swap = perturbation is not None and perturbation.exit_swap
+    swapped = [bool(swap and obs.swap_exit(first, perturbation.seed)) for obs in observers]
     plans, planner_s, start = [], 0.0, time.perf_counter()
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn())
     with Progress(*columns, disable=not progress) as bar:
@@ -167,4 +163,4 @@ def simulate(
         )
         for r, obs, tr in zip(routes, observers, traffic, strict=True)
     ]
-    return SimOutput(drives, plans, time.perf_counter() - start, planner_s)
+    return SimOutput(drives, plans, time.perf_counter() - start, planner_s, swapped)
