@@ -3,6 +3,7 @@
 #   ntt-sim ckpt_path=<perception ckpt> planner=nav_follow                    # a rule-based planner on its data
 #   ntt-sim planner=const_vel sim.num_routes=10                               # rule-based: no checkpoint needed
 #   ntt-sim planner=expert sim.traffic=log                                    # the expert's log through the tracker
+#   ntt-sim planner=pdm_closed                                                # PDM-Closed, the rule-based reference
 # The checkpoint's saved config may name only ntt classes (checked before anything is built).
 defaults:                       # composition order (later entries override earlier ones)
   - paths: default              # where logs live (conf/paths)
@@ -13,7 +14,7 @@ defaults:                       # composition order (later entries override earl
 
 task_name: sim                  # first level of the run directory
 ckpt_path: null                 # the checkpoint whose model drives (null: planner= must be rule-based)
-planner: null                   # null: the checkpoint's planner; const_vel | nav_follow | expert need no checkpoint;
+planner: null                   # null: the checkpoint's planner; const_vel | nav_follow | pdm_closed | expert need no checkpoint;
                                 # another conf/model/planner name swaps it into the checkpoint's model (as ntt-eval)
 allow_untrained_planner: false  # true: run a learnt planner the checkpoint did not train (as ntt-eval)
 name: sim                       # names the run directory (with the traffic mode and the seed)

@@ -13,8 +13,8 @@ What it does (each step resumes: a rerun skips finished trainings and evaluation
  4. the real nuScenes scenes (ScenarioNet reader, ``../shared/data``): zero-shot, and fine-tuned
     (2 folds: fine-tune on one scene, test on the other; both folds pooled);
  5. the navigation-robustness sweep (ntt, target_cmd, vad, nav_follow) with plots;
- 6. closed loop (``ntt-sim``, docs/simulation.md): every planner of step 3 and the expert, each
-    seed, driven through the held-out towns with reactive traffic; the closed-loop table beside
+ 6. closed loop (``ntt-sim``, docs/simulation.md): every planner of step 3, PDM-Closed and the
+    expert, each seed, driven through the held-out towns with reactive traffic; the closed-loop table beside
     the open-loop one, and whether their rankings agree;
  7. pictures (ntt-viz: ntt vs vad side by side, worst samples);
  and writes ``results/<preset>/``: tables.md (Tables 1-3, subsets, real scenes), robustness.md
@@ -88,6 +88,7 @@ TABLE1C = [
 ]
 SUBSETS = ("all", "turning", "decision", "straight", "cmd_left", "cmd_right", "cmd_straight")
 EXPERT = "expert"  # ntt-sim's log replay through the tracker: the closed-loop ceiling
+PDM_CLOSED = "pdm_closed"  # the field's rule-based closed-loop reference
 CLOSED_LOOP = [
     Column("cls", "CLS"),
     Column("pdms", "PDMS"),
@@ -308,7 +309,8 @@ def main() -> None:
     # 6. closed loop
     if not args.no_sim:
         t0 = time.perf_counter()
-        for (planner, seed), ckpt in [*models.items(), ((EXPERT, None), stage1_ckpt)]:
+        references = [((PDM_CLOSED, None), stage1_ckpt), ((EXPERT, None), stage1_ckpt)]
+        for (planner, seed), ckpt in [*models.items(), *references]:
             key = f"{planner}_seed{seed}" if seed is not None else planner
             metrics = closed_loop(
                 ckpt, planner if seed is None else None, preset["sim_routes"], raw / "sim" / key
@@ -532,7 +534,7 @@ def write_tables(out: Path, runs, per_sample, preset: str, ego_status: str, seed
     for dataset, per in runs.items():
         rows = {p: per[p] for p in order if p in per}
         if dataset == "closed_loop":
-            rows = {p: per[p] for p in [*order, EXPERT] if p in per}
+            rows = {p: per[p] for p in [*order, PDM_CLOSED, EXPERT] if p in per}
             lines += [
                 f"\n# {titles[dataset]}\n\n",
                 markdown_table(rows, CLOSED_LOOP, digits=3),

@@ -3,6 +3,7 @@
     ntt-sim ckpt_path=logs/train/quickstart_seed0/checkpoints/last.ckpt sim.num_routes=50
     ntt-sim ckpt_path=... planner=nav_follow sim.traffic=log
     ntt-sim planner=const_vel                   # rule-based planners need no checkpoint
+    ntt-sim planner=pdm_closed                  # the field's rule-based reference (PDM-Closed)
     ntt-sim planner=expert sim.traffic=log      # the expert's log driven through the tracker
     ntt-sim ckpt_path=... perturbation.lateral_m=5   # a wrong navigation path, one draw per route
     ntt-sim ckpt_path=... perturbation.exit_swap=true   # the path through another exit, whole drive
@@ -10,7 +11,7 @@
 A checkpoint is loaded as ``ntt-eval`` loads it (:func:`ntt.evaluation.loading.load_module`: its
 saved config checked, ``planner=`` swaps another learnt planner in); its data config gives the
 towns and the sample builder's settings (``data=<conf/data name>`` replaces it). The rule-based
-planners (``const_vel``, ``nav_follow``, ``expert``) read no scene and run without the model; with
+planners (``const_vel``, ``nav_follow``, ``pdm_closed``, ``expert``) run without the model; with
 a checkpoint they take its data config, without one ``conf/data/procedural``. Written to this run's directory
 (``logs/sim/<name>_<traffic>_seed<seed>``): ``routes.csv`` (one row per route: its seed, whether
 the expert turns, every score), ``metrics.json`` (the aggregates: mean and ``_std`` over routes),
@@ -45,11 +46,12 @@ from ntt.sim.animation import PlanAt, animate_drive, plans_from_ego_frame
 from ntt.sim.config import SimConfig
 from ntt.sim.drivers import EXPERT, Driver, ExpertDriver, ModelDriver, RulePlanner
 from ntt.sim.metrics import aggregate, score_drive
+from ntt.sim.pdm_closed import PDMClosedDriver
 from ntt.sim.routes import SimRoute, make_routes
 from ntt.sim.simulator import SimOutput, simulate
 
 log = logging.getLogger(__name__)
-RULE_BASED = ("const_vel", "nav_follow", EXPERT)
+RULE_BASED = ("const_vel", "nav_follow", PDMClosedDriver.name, EXPERT)
 MAIN = [
     Column("cls", "CLS"),
     Column("pdms", "PDMS"),
@@ -67,6 +69,8 @@ MAIN = [
 
 
 def _driver(cfg: DictConfig, routes: list[SimRoute], module: NTTLitModule | None, name: str) -> Driver:
+    if cfg.planner == PDMClosedDriver.name:
+        return PDMClosedDriver()
     if cfg.planner == EXPERT:
         return ExpertDriver([r.log.ego.xy for r in routes])
     if module is not None:
