@@ -57,6 +57,11 @@ def test_corrupt_scenarionet_pickle_is_one_line_naming_file_cause_and_switch(tmp
         ("ntt-train", ["resume={notes}"], "resume: not a readable checkpoint"),
         ("ntt-train", ["optimized_metric=test/all/l2_stp3_avg"], "a search optimises a validation metric"),
         ("ntt-eval", ["ckpt_path={notes}"], "{notes}"),
+        (  # refused by the class itself as Hydra builds it: named by its config key
+            "ntt-train",
+            ["experiment=quickstart", "model.planner.use_ego_status=false"],
+            "model.planner: NTTPlanner progress_prior reads the ego speed along the path",
+        ),
     ],
 )
 def test_config_and_checkpoint_mistakes_are_one_line(data_root, tmp_path, tool, extra, expected):

@@ -1,7 +1,8 @@
 """The entry point every ``ntt-*`` tool shares: ``@ntt_main("<config>")`` in place of ``@hydra.main``.
 
 * A single run that fails with a user mistake (a ``ValueError``: bad data, a config refused by
-  :func:`ntt.lit.config.check_config`, an unreadable checkpoint) prints one line
+  :func:`ntt.lit.config.check_config` or by a configured class as Hydra builds it, an unreadable
+  checkpoint) prints one line
   ``<tool>: error: <message>`` to stderr and exits with status 1, not a traceback; other exceptions
   (bugs) keep Hydra's traceback. ``HYDRA_FULL_ERROR=1`` shows the traceback of a user mistake too.
 * In a multirun (``-m``) a failing job does not stop the sweep: its traceback goes to its own log
@@ -16,6 +17,7 @@ from __future__ import annotations
 import functools
 import logging
 import os
+import re
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -24,6 +26,7 @@ from typing import Any
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
+from hydra.errors import InstantiationException
 from hydra.types import RunMode
 from omegaconf import DictConfig
 
@@ -51,6 +54,17 @@ def one_line(err: BaseException) -> str:
     if isinstance(err, DataError) and not isinstance(err, CacheError):
         text += " (data.skip_bad=true leaves bad scenes out of the build, listed in its manifest)"
     return text
+
+
+def user_mistake(err: BaseException) -> str | None:
+    """The one-line message of a user mistake, None for another error: a ``ValueError``, or one
+    that a configured class raised while Hydra instantiated it (named by its config key)."""
+    if isinstance(err, ValueError):
+        return one_line(err)
+    if isinstance(err, InstantiationException) and isinstance(err.__cause__, ValueError):
+        key = re.search(r"full_key: (\S+)", str(err))
+        return (f"{key.group(1)}: " if key else "") + one_line(err.__cause__)
+    return None
 
 
 def is_multirun() -> bool:
@@ -83,9 +97,10 @@ def ntt_main(config_name: str, on_failure: Callable[[DictConfig, BaseException],
                     if on_failure is not None:
                         on_failure(cfg, err)
                     return None
-                if not isinstance(err, ValueError) or os.environ.get("HYDRA_FULL_ERROR") == "1":
+                message = user_mistake(err)
+                if message is None or os.environ.get("HYDRA_FULL_ERROR") == "1":
                     raise
-                sys.stderr.write(f"{Path(sys.argv[0]).name}: error: {one_line(err)}\n")
+                sys.stderr.write(f"{Path(sys.argv[0]).name}: error: {message}\n")
                 raise SystemExit(1) from None
 
         hydra_main = hydra.main(config_path=str(conf_dir()), config_name=config_name, version_base="1.3")(job)
