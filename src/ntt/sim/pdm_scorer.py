@@ -23,10 +23,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import savgol_filter
 
 from ntt.scenario.procedural.boxes import box_corners, boxes_overlap
 from ntt.sim.metrics.collisions import bearing, segment_hits_box
+from ntt.sim.metrics.comfort import signals_of, within_bounds
 from ntt.sim.metrics.config import ClosedLoopMetricConfig
 from ntt.sim.metrics.direction import driving_direction_compliance
 from ntt.sim.pdm_forecast import Forecast
@@ -119,35 +119,10 @@ def time_to_collision_ok(
 
 
 def comfortable(speed: np.ndarray, yaw: np.ndarray, dt: float, cfg: ClosedLoopMetricConfig) -> np.ndarray:
-    """(...) 1.0 where the six comfort signals of :func:`ntt.sim.metrics.comfort.comfort_signals`,
-    estimated the same way along the last axis of ``speed`` / ``yaw`` (..., T), stay inside their
-    bounds, else 0.0."""
-
-    def smooth(y: np.ndarray, window: int, poly: int, deriv: int = 0) -> np.ndarray:
-        return savgol_filter(y, min(window, y.shape[-1]), poly, deriv=deriv, delta=dt, axis=-1)
-
-    heading = np.unwrap(yaw, axis=-1)
-    lon_raw = np.gradient(speed, dt, axis=-1)
-    lat_raw = speed * np.gradient(heading, dt, axis=-1)
-    lon = smooth(lon_raw, cfg.accel_window, cfg.accel_poly)
-    lat = smooth(lat_raw, cfg.accel_window, cfg.accel_poly)
-    mag = smooth(np.hypot(lon_raw, lat_raw), cfg.accel_window, cfg.accel_poly)
-    checks = [
-        (lon, cfg.min_lon_accel, cfg.max_lon_accel),
-        (lat, -cfg.max_abs_lat_accel, cfg.max_abs_lat_accel),
-        (smooth(mag, cfg.jerk_window, cfg.jerk_poly, 1), -cfg.max_abs_jerk, cfg.max_abs_jerk),
-        (smooth(lon, cfg.jerk_window, cfg.jerk_poly, 1), -cfg.max_abs_lon_jerk, cfg.max_abs_lon_jerk),
-        (smooth(heading, cfg.yaw_window, cfg.yaw_rate_poly, 1), -cfg.max_abs_yaw_rate, cfg.max_abs_yaw_rate),
-        (
-            smooth(heading, cfg.yaw_window, cfg.yaw_accel_poly, 2),
-            -cfg.max_abs_yaw_accel,
-            cfg.max_abs_yaw_accel,
-        ),
-    ]
-    ok = np.ones(speed.shape[:-1], dtype=bool)
-    for signal, lo, hi in checks:
-        ok &= ((signal > lo) & (signal < hi)).all(-1)
-    return ok.astype(np.float64)
+    """(...) 1.0 where the six comfort signals (:func:`ntt.sim.metrics.comfort.signals_of`, along
+    the last axis of ``speed`` / ``yaw`` (..., T)) stay inside their bounds, else 0.0."""
+    checks = within_bounds(signals_of(speed, yaw, dt, cfg), cfg).values()
+    return np.logical_and.reduce(list(checks)).astype(np.float64)
 
 
 def driving_direction(xy: np.ndarray, oncoming: np.ndarray, cfg: ClosedLoopMetricConfig) -> np.ndarray:

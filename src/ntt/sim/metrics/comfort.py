@@ -33,33 +33,31 @@ def _savgol(y: np.ndarray, window: int, poly: int, deriv: int = 0, dt: float = 1
     return savgol_filter(y, window_length=min(window, y.shape[-1]), polyorder=poly, deriv=deriv, delta=dt)
 
 
-def comfort_signals(drive: Drive, cfg: ClosedLoopMetricConfig) -> dict[str, np.ndarray]:
-    """The six signals (T,) each: lon_accel, lat_accel (m/s^2), jerk, lon_jerk (m/s^3), yaw_rate
-    (rad/s), yaw_accel (rad/s^2)."""
-    dt = drive.dt
-    need = max(cfg.accel_poly, cfg.jerk_poly, cfg.yaw_rate_poly, cfg.yaw_accel_poly) + 1
-    if drive.num_steps < need:
-        raise ValueError(f"the comfort metrics need a drive of at least {need} steps, got {drive.num_steps}")
-    heading = np.unwrap(drive.ego_yaw)
-    lon_raw = np.gradient(drive.ego_speed, dt)
-    lat_raw = drive.ego_speed * np.gradient(heading, dt)
-    lon, lat, mag = _savgol(
-        np.stack([lon_raw, lat_raw, np.hypot(lon_raw, lat_raw)]), cfg.accel_window, cfg.accel_poly
-    )
-    jerk, lon_jerk = _savgol(np.stack([mag, lon]), cfg.jerk_window, cfg.jerk_poly, 1, dt)
+def signals_of(
+    speed: np.ndarray, yaw: np.ndarray, dt: float, cfg: ClosedLoopMetricConfig
+) -> dict[str, np.ndarray]:
+    """The six signals of tracks with ``speed`` (..., T) m/s and ``yaw`` (..., T) rad, ``dt`` s
+    apart, along the last axis (see the module docstring): lon_accel, lat_accel (m/s^2), jerk,
+    lon_jerk (m/s^3), yaw_rate (rad/s), yaw_accel (rad/s^2), each (..., T)."""
+    heading = np.unwrap(yaw, axis=-1)
+    lon_raw = np.gradient(speed, dt, axis=-1)
+    lat_raw = speed * np.gradient(heading, dt, axis=-1)
+    lon = _savgol(lon_raw, cfg.accel_window, cfg.accel_poly)
+    lat = _savgol(lat_raw, cfg.accel_window, cfg.accel_poly)
+    mag = _savgol(np.hypot(lon_raw, lat_raw), cfg.accel_window, cfg.accel_poly)
     return {
         "lon_accel": lon,
         "lat_accel": lat,
-        "jerk": jerk,
-        "lon_jerk": lon_jerk,
+        "jerk": _savgol(mag, cfg.jerk_window, cfg.jerk_poly, 1, dt),
+        "lon_jerk": _savgol(lon, cfg.jerk_window, cfg.jerk_poly, 1, dt),
         "yaw_rate": _savgol(heading, cfg.yaw_window, cfg.yaw_rate_poly, 1, dt),
         "yaw_accel": _savgol(heading, cfg.yaw_window, cfg.yaw_accel_poly, 2, dt),
     }
 
 
-def comfort_checks(drive: Drive, cfg: ClosedLoopMetricConfig) -> dict[str, bool]:
-    """Each of :data:`COMFORT_CHECKS`: True when the signal stays strictly inside its bounds."""
-    s = comfort_signals(drive, cfg)
+def within_bounds(signals: dict[str, np.ndarray], cfg: ClosedLoopMetricConfig) -> dict[str, np.ndarray]:
+    """Each of :data:`COMFORT_CHECKS` (...) bool: its signal (..., T) stays strictly inside its
+    bounds at every step."""
     bounds = {
         "lon_accel": (cfg.min_lon_accel, cfg.max_lon_accel),
         "lat_accel": (-cfg.max_abs_lat_accel, cfg.max_abs_lat_accel),
@@ -68,7 +66,20 @@ def comfort_checks(drive: Drive, cfg: ClosedLoopMetricConfig) -> dict[str, bool]
         "yaw_rate": (-cfg.max_abs_yaw_rate, cfg.max_abs_yaw_rate),
         "yaw_accel": (-cfg.max_abs_yaw_accel, cfg.max_abs_yaw_accel),
     }
-    return {name: bool(((s[name] > lo) & (s[name] < hi)).all()) for name, (lo, hi) in bounds.items()}
+    return {name: ((signals[name] > lo) & (signals[name] < hi)).all(-1) for name, (lo, hi) in bounds.items()}
+
+
+def comfort_signals(drive: Drive, cfg: ClosedLoopMetricConfig) -> dict[str, np.ndarray]:
+    """The six signals (T,) of a drive (:func:`signals_of`)."""
+    need = max(cfg.accel_poly, cfg.jerk_poly, cfg.yaw_rate_poly, cfg.yaw_accel_poly) + 1
+    if drive.num_steps < need:
+        raise ValueError(f"the comfort metrics need a drive of at least {need} steps, got {drive.num_steps}")
+    return signals_of(drive.ego_speed, drive.ego_yaw, drive.dt, cfg)
+
+
+def comfort_checks(drive: Drive, cfg: ClosedLoopMetricConfig) -> dict[str, bool]:
+    """Each of :data:`COMFORT_CHECKS`: True when the signal stays strictly inside its bounds."""
+    return {name: bool(ok) for name, ok in within_bounds(comfort_signals(drive, cfg), cfg).items()}
 
 
 def ego_is_comfortable(checks: dict[str, bool]) -> float:
