@@ -88,3 +88,10 @@ def test_project_points_distance_arc_length_and_side_by_hand():
     signed, _ = project_points(path, pts, signed=True)
     # left of x: +; right of x: -; right of the +y leg (x > 10): -; left of it (inside the turn): +
     torch.testing.assert_close(signed, torch.tensor([[2.0, -3.0, -2.0, 3.0]]))
+
+
+def test_unit_vectors_keep_the_direction_and_leave_zero_vectors_zero():
+    from ntt.geometry import unit_vectors
+
+    out = unit_vectors(np.array([[3.0, 4.0], [0.0, 0.0], [0.0, -2.0]]))
+    np.testing.assert_allclose(out, [[0.6, 0.8], [0.0, 0.0], [0.0, -1.0]])

@@ -17,6 +17,12 @@ def _at(poly: np.ndarray, cum: np.ndarray, s: np.ndarray) -> np.ndarray:
     return np.stack([np.interp(s, cum, poly[:, 0]), np.interp(s, cum, poly[:, 1])], axis=-1)
 
 
+def unit_vectors(v: np.ndarray) -> np.ndarray:
+    """Vectors (..., 2) scaled to length 1 (zero vectors stay zero)."""
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    return np.divide(v, n, out=np.zeros_like(v), where=n > 1e-12)
+
+
 def interpolate_at(poly: np.ndarray, s: np.ndarray) -> np.ndarray:
     """Points (len(s), 2) at arc lengths ``s`` along ``poly``; s is clamped to [0, length]."""
     return _at(poly, arc_length(poly), s)

@@ -26,15 +26,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ntt.geometry import arc_length, interpolate_at, point_to_polyline
+from ntt.geometry import arc_length, interpolate_at, point_to_polyline, unit_vectors
 from ntt.scenario.schema import MapData, Route
 
 SAME_POINT_M = 1e-6  # consecutive centerline points closer than this are one (a lane joint)
-
-
-def _unit(v: np.ndarray) -> np.ndarray:
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
-    return np.divide(v, n, out=np.zeros_like(v), where=n > 1e-12)
 
 
 @dataclass
@@ -60,7 +55,7 @@ class RouteCenterline:
         xy = xy[keep]
         if len(xy) < 2:
             raise ValueError(f"the route's centerline needs two distinct points, got {len(xy)}")
-        heading = _unit(xy[-1] - xy[-2])
+        heading = unit_vectors(xy[-1] - xy[-2])
         xy = np.vstack([xy, xy[-1] + extension * heading])
         return cls(xy, arc_length(xy))
 
@@ -132,7 +127,7 @@ def lane_sequence_path(m: MapData, lanes: list[int], start: np.ndarray, change_l
 def offset_paths(center: np.ndarray, offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The paths (K, M, 2) of ``center`` (M, 2) shifted by ``offsets`` (K,) m along its left
     normal (central-difference tangents) and their arc lengths (K, M)."""
-    tangent = _unit(np.gradient(center, axis=0))
+    tangent = unit_vectors(np.gradient(center, axis=0))
     normal = np.stack([-tangent[:, 1], tangent[:, 0]], -1)
     paths = center[None] + offsets[:, None, None] * normal[None]
     step = np.linalg.norm(np.diff(paths, axis=1), axis=-1)
@@ -142,7 +137,7 @@ def offset_paths(center: np.ndarray, offsets: np.ndarray) -> tuple[np.ndarray, n
 def along_paths(paths: np.ndarray, cum: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Points (K, ..., 2) and headings (K, ...) rad at stations ``s`` (K, ...) m of ``paths``
     (K, M, 2) with arc lengths ``cum`` (K, M); clamped to the paths' ends."""
-    tangent = _unit(np.gradient(paths, axis=1))
+    tangent = unit_vectors(np.gradient(paths, axis=1))
     xy = np.empty((*s.shape, 2))
     heading = np.empty(s.shape)
     for k in range(len(paths)):
@@ -172,7 +167,7 @@ def frenet(points: np.ndarray, line: np.ndarray, cum: np.ndarray) -> Frenet:
     _, j = cKDTree(line).query(points)
     seg = np.stack([np.clip(j - 1, 0, m - 2), np.clip(j, 0, m - 2)], -1)  # (N, 2)
     a = line[seg]
-    u = _unit(line[seg + 1] - a)
+    u = unit_vectors(line[seg + 1] - a)
     rel = points[:, None] - a
     along = (rel * u).sum(-1)
     lo = np.where(seg == 0, -np.inf, 0.0)

@@ -44,6 +44,7 @@ import numpy as np
 from scipy.interpolate import PchipInterpolator
 
 from ntt.frames import wrap_angle
+from ntt.geometry import unit_vectors
 from ntt.sim.vehicle import BicycleParams, VehicleState
 
 
@@ -98,12 +99,6 @@ class Reference:
         return xy, yaw, speed
 
 
-def _unit(v: np.ndarray) -> np.ndarray:
-    """Vectors (..., 2) scaled to length 1 (zero vectors stay zero)."""
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
-    return np.divide(v, n, out=np.zeros_like(v), where=n > 1e-12)
-
-
 def forward_segments(chords: np.ndarray, long: np.ndarray) -> np.ndarray:
     """(R, K) bool: the plan's segments that move it on, those ``long`` (R, K) enough whose chord
     (R, K, 2) turns by less than 90 deg from the heading before it (the current one, x, for the
@@ -114,7 +109,7 @@ def forward_segments(chords: np.ndarray, long: np.ndarray) -> np.ndarray:
     out = np.zeros(long.shape, dtype=bool)
     for j in range(chords.shape[1]):
         out[:, j] = long[:, j] & ((chords[:, j] * heading).sum(-1) > 0)
-        heading = np.where(out[:, j, None], _unit(chords[:, j]), heading)
+        heading = np.where(out[:, j, None], unit_vectors(chords[:, j]), heading)
     return out
 
 
@@ -122,8 +117,8 @@ def _knot_tangents(chords: np.ndarray, moving: np.ndarray) -> np.ndarray:
     """Unit path tangents (R, K + 1, 2) at the origin and the K waypoints, ego frame, from the
     chords (R, K, 2) between them; only chords of ``moving`` (R, K) segments count (an end beside
     a standing segment takes its neighbour's tangent)."""
-    direction = np.where(moving[..., None], _unit(chords), 0.0)  # (R, K, 2)
-    inner = _unit(direction[:, :-1] + direction[:, 1:])  # (R, K - 1, 2)
+    direction = np.where(moving[..., None], unit_vectors(chords), 0.0)  # (R, K, 2)
+    inner = unit_vectors(direction[:, :-1] + direction[:, 1:])  # (R, K - 1, 2)
 
     def mirror(tangent: np.ndarray, chord: np.ndarray) -> np.ndarray:
         return 2 * (tangent * chord).sum(-1, keepdims=True) * chord - tangent
