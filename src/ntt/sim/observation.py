@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from ntt.frames import FUTURE_FRAMES, KEYFRAME_DT, to_ego
-from ntt.geometry import arc_length, interpolate_at
+from ntt.geometry import interpolate_at, point_to_polyline
 from ntt.sample.builder import ScenarioContext, samples_at
 from ntt.sample.config import SampleConfig
 from ntt.sample.decision import route_positions
@@ -40,13 +40,8 @@ def route_command(route_xy: np.ndarray, origin: np.ndarray, yaw: float, speed: f
     :func:`ntt.sample.labels.command_from_future` on the point of the route polyline
     ``route_xy`` (R, 2) that lies ``max(speed, 0) * 3 s`` (at least :data:`MIN_LOOKAHEAD_M`)
     past the pose's projection onto it, in the pose's ego frame."""
-    cum = arc_length(route_xy)
-    seg = np.diff(route_xy, axis=0)
-    rel = origin - route_xy[:-1]
-    t = np.clip((rel * seg).sum(1) / np.maximum((seg * seg).sum(1), 1e-12), 0.0, 1.0)
-    dist = np.linalg.norm(rel - t[:, None] * seg, axis=1)
-    k = int(np.argmin(dist))
-    ahead = cum[k] + t[k] * (cum[k + 1] - cum[k]) + max(speed * FUTURE_FRAMES * KEYFRAME_DT, MIN_LOOKAHEAD_M)
+    here = point_to_polyline(np.asarray(origin, dtype=np.float64), route_xy)[1]
+    ahead = here + max(speed * FUTURE_FRAMES * KEYFRAME_DT, MIN_LOOKAHEAD_M)
     end = to_ego(interpolate_at(route_xy, np.array([ahead])), origin, yaw)
     return command_from_future(np.repeat(end, FUTURE_FRAMES, axis=0))
 
