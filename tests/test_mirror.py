@@ -11,6 +11,7 @@ from ntt.sample.builder import build_samples
 from ntt.sample.config import NavConfig, RasterConfig, SampleConfig
 from ntt.scenario.mirror import mirror_scenario, reflect
 from ntt.scenario.procedural import TownStyle, TrafficConfig, generate_scenario, left_hand
+from ntt.scenario.schema import CameraRig
 from ntt.scenario.validate import validate_scenario
 from ntt.vocabulary import LEFT, RIGHT, STRAIGHT
 
@@ -75,6 +76,27 @@ def test_mirror_twice_is_the_identity_and_the_side_switches():
         np.testing.assert_array_equal(a, b)
     with pytest.raises(ValueError, match="traffic_side"):
         mirror_scenario(dataclasses.replace(s, meta={"traffic_side": "middle"}))
+
+
+def test_a_measured_status_keeps_speed_and_acceleration_and_turns_the_other_way():
+    s = generate_scenario(3, RIGHT_HAND, SHORT)
+    status = np.column_stack(
+        [np.full(s.num_steps, 8.0), np.full(s.num_steps, -1.5), np.full(s.num_steps, 0.2)]
+    )
+    measured = dataclasses.replace(s, ego=dataclasses.replace(s.ego, status=status))
+    m = mirror_scenario(measured)
+    np.testing.assert_array_equal(m.ego.status, np.tile([8.0, -1.5, -0.2], (s.num_steps, 1)))
+    np.testing.assert_array_equal(mirror_scenario(m).ego.status, status)
+    assert status[0, 2] == 0.2  # the input is untouched
+    assert mirror_scenario(s).ego.status is None
+
+
+def test_a_scenario_with_cameras_is_not_mirrored():
+    s = generate_scenario(3, RIGHT_HAND, SHORT)
+    eye = np.eye(4)[None, None]
+    rig = CameraRig(("CAM_FRONT",), np.array([0]), [["/cam/front.jpg"]], np.eye(3)[None, None], eye, eye)
+    with pytest.raises(ValueError, match="has cameras: its images cannot be mirrored"):
+        mirror_scenario(dataclasses.replace(s, cameras=rig))
 
 
 @pytest.mark.parametrize("seed", [3, 11])

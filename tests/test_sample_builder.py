@@ -18,6 +18,7 @@ CONTRACT = {  # key: (shape with -1 for M / A, dtype), docs/architecture.md
     "agent_future": ((-2, 6, 3), np.float32),
     "agent_future_mask": ((-2, 6), np.bool_),
     "ego_history": ((4, 3), np.float32),
+    "ego_history_mask": ((4,), np.bool_),
     "ego_future": ((6, 3), np.float32),
     "ego_future_mask": ((6,), np.bool_),
     "ego_status": ((3,), np.float32),
@@ -46,7 +47,7 @@ def test_every_sample_follows_the_contract():
         for key, (shape, dtype) in CONTRACT.items():
             assert s[key].dtype == dtype, key
             assert s[key].shape == tuple(sizes.get(d, d) for d in shape), key
-        assert s["meta"][0] == 7 and s["ego_future_mask"].all()
+        assert s["meta"][0] == 7 and s["ego_future_mask"].all() and s["ego_history_mask"].all()
         np.testing.assert_array_equal(s["ego_history"][-1], 0.0)
         np.testing.assert_allclose(s["ego_size"], [4.084, 1.85])
 
@@ -58,6 +59,14 @@ def test_key_frame_stride_must_match_half_a_second():
         build_samples(scn, SampleConfig())
     scn.meta["keyframe_stride"], scn.dt = 1, 0.5  # 2 Hz sources: every step is a key frame
     assert [int(s["meta"][1]) for s in build_samples(scn, SampleConfig())] == list(range(3, 194))
+    padded = build_samples(scn, SampleConfig(pad_history=True))
+    assert [int(s["meta"][1]) for s in padded] == list(range(0, 194))
+    assert [s["ego_history_mask"].tolist() for s in padded[:4]] == [
+        [False, False, False, True],
+        [False, False, True, True],
+        [False, True, True, True],
+        [True, True, True, True],
+    ]
     with pytest.raises(ValueError, match="seed"):
         build_samples(straight_road_scenario(), SampleConfig(), seed=-1)
 
@@ -105,6 +114,57 @@ def test_ego_status_fit_is_exact_under_constant_acceleration_and_steadier_under_
     assert np.std(errors[0.0]) > 5.0 and np.std(errors[1.0]) < 1.0
     with pytest.raises(ValueError, match="status_window_s"):
         SampleConfig(status_window_s=-1.0)
+
+
+def test_ego_status_at_the_first_steps_uses_the_past_that_exists():
+    t = np.arange(40) * DT
+    scn = straight_road_scenario(T=40)
+    scn.ego.xy = np.column_stack([3.0 * t + t**2, np.zeros(40)])  # 3 m/s, accelerating at 2 m/s^2
+    scn.ego.yaw = 0.1 * t
+    for window in (0.0, 1.0):
+        np.testing.assert_array_equal(ego_status(scn.ego, 0, DT, window), [0.0, 0.0, 0.0])
+        v = (scn.ego.xy[1, 0] - scn.ego.xy[0, 0]) * np.cos(scn.ego.yaw[1]) / DT  # one step, along the heading
+        np.testing.assert_allclose(ego_status(scn.ego, 1, DT, window), [v, 0.0, 0.1], rtol=1e-5)
+
+
+def test_a_measured_ego_status_is_the_samples_status():
+    scn = straight_road_scenario()
+    steps = np.arange(scn.num_steps)
+    # hand-made, unlike the 10 m/s, unaccelerated, straight track's estimate
+    scn.ego.status = np.column_stack([20.0 + 0.01 * steps, -0.5 + 0.002 * steps, 0.001 * steps])
+    samples = build_samples(scn, SampleConfig())
+    assert len(samples) > 0
+    for s in samples:
+        np.testing.assert_array_equal(s["ego_status"], scn.ego.status[int(s["meta"][1])].astype(np.float32))
+        assert s["ego_status"].dtype == np.float32
+
+
+def test_padded_history_adds_the_first_key_frames_and_changes_no_other_sample():
+    """A 10 s scenario (101 steps, 21 key frames): with pad_history the t0 start at step 0; the
+    history frames before step 0 repeat it; the other samples are the unpadded ones."""
+    scn = straight_road_scenario(T=101)  # 10 m/s along x: the key frames are 5 m apart
+    plain = build_samples(scn, SampleConfig(), seed=1)
+    padded = build_samples(scn, SampleConfig(pad_history=True), seed=1)  # (seed 0 misses the car at step 0)
+    assert [int(s["meta"][1]) for s in plain] == list(range(15, 71, 5))
+    assert [int(s["meta"][1]) for s in padded] == list(range(0, 71, 5))
+    assert len(padded) == 21 - 6
+    masks = [[False, False, False, True], [False, False, True, True], [False, True, True, True]]
+    history_x = [[0, 0, 0, 0], [-5, -5, -5, 0], [-10, -10, -5, 0]]  # step 0 is 0, 5, 10 m behind t0
+    for s, mask, x in zip(padded[:3], masks, history_x, strict=True):
+        np.testing.assert_array_equal(s["ego_history_mask"], mask)
+        np.testing.assert_allclose(s["ego_history"][:, 0], x, atol=1e-5)
+        np.testing.assert_allclose(s["ego_history"][:, 1:], 0.0, atol=1e-5)
+        first = mask.index(True)  # the frame of step 0; padded frames are copies of it, sensor noise included
+        agents = s["raster"][4:]
+        assert agents[first].any()
+        for j in range(first):
+            np.testing.assert_array_equal(agents[j], agents[first])
+    assert not (padded[1]["raster"][4 + 2] == padded[1]["raster"][4 + 3]).all()  # the real frames move
+    np.testing.assert_array_equal(padded[0]["ego_status"], 0.0)  # no past at step 0 (the estimate)
+    for a, b in zip(plain, padded[3:], strict=True):
+        assert sorted(a) == sorted(b) and b["ego_history_mask"].all()
+        for key in a:
+            np.testing.assert_array_equal(a[key], b[key], err_msg=key)
 
 
 def test_agents_in_range_at_t0_only_and_never_the_ego():

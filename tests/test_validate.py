@@ -61,6 +61,11 @@ def test_valid_scenario_passes_unchanged():
     assert out.meta["agent_steps_invalidated"] == 0 and out.meta["route_extended_m"] == 0.0
 
 
+def test_a_measured_ego_status_passes_unchanged():
+    scn = replace_ego(make_scenario(), status=np.tile([10.0, 0.0, 0.0], (61, 1)))
+    np.testing.assert_array_equal(validate_scenario(scn).ego.status, scn.ego.status)
+
+
 def replace_map(scn: Scenario, **kw) -> Scenario:
     return dataclasses.replace(scn, map=dataclasses.replace(scn.map, **kw))
 
@@ -90,6 +95,14 @@ BROKEN = {
     "ego vel inf": (lambda s: replace_ego(s, vel=s.ego.vel + np.inf), "ego.vel"),
     "ego yaw shape": (lambda s: replace_ego(s, yaw=s.ego.yaw[:-1]), "ego.yaw has shape"),
     "ego size": (lambda s: replace_ego(s, width=0.0), "ego size"),
+    "ego status shape": (
+        lambda s: replace_ego(s, status=np.zeros((s.num_steps, 2))),
+        r"ego.status has shape \(61, 2\), expected \(61, 3\)",
+    ),
+    "ego status nan": (
+        lambda s: replace_ego(s, status=nan_at(np.zeros((s.num_steps, 3)), (4, 2))),
+        "ego.status has 1 non-finite",
+    ),
     "no lanes": (lambda s: replace_map(s, lanes=[]), "no lanes"),
     "1-point lane": (lambda s: replace_map(s, lanes=[s.map.lanes[0][:1], s.map.lanes[1]]), r"lane\[0\]"),
     "nan lane": (lambda s: replace_map(s, lanes=[nan_at(s.map.lanes[0], (1, 0)), s.map.lanes[1]]), "lane"),

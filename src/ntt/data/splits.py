@@ -7,6 +7,10 @@ Splits
                     split names its town style preset (``test``: the held-out style).
     ``scenarionet`` the ``.pkl`` files listed per split under ``splits``, read from ``dir``
                     (a relative ``dir`` is resolved against the repository root).
+    ``nuscenes``    the scenes of ``splits.<split>`` (an official list of the devkit, e.g.
+                    ``train`` / ``val``, or scene names) of ``reader.dataroot`` / ``reader.version``;
+                    each converted scene is cached (:func:`nuscenes_scene_cache`), so that a
+                    conversion interrupted after some scenes resumes with the next one.
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ from ntt.paths import REPO_ROOT
 from ntt.sample.builder import build_samples
 from ntt.sample.config import SampleConfig
 from ntt.scenario.errors import DataError
+from ntt.scenario.nuscenes.reader import READER_VERSION, NuScenesConfig
 from ntt.scenario.sources import (
     SOURCES,
     ScenarioJob,
@@ -40,7 +45,8 @@ SPLITS = ("train", "val", "test")
 # what a split holds for the same config, so that caches built before are rebuilt, not reused.
 # 2: left-hand towns; the navigation path matched the way the ego faces.
 # 3: the ego status from a quadratic fit over a window (SampleConfig.status_window_s).
-BUILDER_VERSION = 3
+# 4: the ego_history_mask key (SampleConfig.pad_history) and a source's measured ego status.
+BUILDER_VERSION = 4
 
 
 # The fallbacks of validation (ntt.scenario.validate) a split's manifest lists per scenario.
@@ -121,6 +127,19 @@ def split_plan(cfg: Mapping, split: str) -> SplitPlan:
             "seed_base": seed0,
             "reader": _jsonable(reader),
         }
+    elif source == "nuscenes":
+        reader = nuscenes_reader(cfg)
+        scenes = nuscenes_scenes(cfg["splits"][split], reader, split)
+        cache = nuscenes_scene_cache(cfg, reader)
+        jobs = [
+            ScenarioJob(
+                source, split, i, seed0 + i, path=reader.table_dir, reader=reader, scene=name,
+                cache=str(cache / f"{name}.pkl"),
+            )
+            for i, name in enumerate(scenes)
+        ]  # fmt: skip
+        what = {"scenes": scenes, "seed_base": seed0, "reader": _jsonable(reader)}
+        what["reader_version"] = READER_VERSION
     else:
         raise ValueError(f"unknown data source {source!r}; expected one of {SOURCES}")
     identity = {
@@ -157,6 +176,59 @@ def config_hash(identity: Mapping) -> str:
 def scenarionet_dir(cfg: Mapping) -> Path:
     path = Path(cfg["dir"]).expanduser()
     return path if path.is_absolute() else (REPO_ROOT / path).resolve()
+
+
+def nuscenes_reader(cfg: Mapping) -> NuScenesConfig:
+    """The NuScenesConfig of a ``source: nuscenes`` config, its ``dataroot`` made absolute (a
+    relative one is resolved against the repository root)."""
+    reader = reader_config(cfg)
+    if not reader.dataroot:
+        raise ValueError(
+            "data=nuscenes needs data.reader.dataroot (the nuScenes folder) or NUSCENES_DATAROOT"
+        )
+    root = Path(reader.dataroot).expanduser()
+    root = root if root.is_absolute() else (REPO_ROOT / root).resolve()
+    return dataclasses.replace(reader, dataroot=str(root))
+
+
+def nuscenes_scenes(spec: str | list[str], reader: NuScenesConfig, split: str) -> list[str]:
+    """The scene names of a split: ``spec`` names a list of the devkit's ``create_splits_scenes``
+    (train, val, mini_train, mini_val, ...: the official lists) or is a list of names. Every name
+    must be a scene of the data root's version (checked against its scene.json)."""
+    if isinstance(spec, str):
+        from ntt.scenario.nuscenes.devkit import require_devkit
+
+        require_devkit()
+        from nuscenes.utils.splits import create_splits_scenes
+
+        lists = create_splits_scenes(verbose=False)
+        if spec not in lists:
+            raise ValueError(
+                f"splits.{split} = {spec!r}; expected a list of scene names or one of {sorted(lists)}"
+            )
+        names = list(lists[spec])
+    else:
+        names = [str(n) for n in spec]
+    table = Path(reader.table_dir) / "scene.json"
+    if not table.is_file():
+        raise ValueError(f"data=nuscenes: no {table} (data.reader.dataroot / data.reader.version)")
+    with table.open() as f:
+        have = {r["name"] for r in json.load(f)}
+    missing = [n for n in names if n not in have]
+    if missing:
+        raise ValueError(
+            f"splits.{split}: {len(missing)} of {len(names)} scenes are not in {reader.version} "
+            f"(first: {missing[:3]}); pick the split lists of that version "
+            "(mini_train / mini_val for v1.0-mini)"
+        )
+    return names
+
+
+def nuscenes_scene_cache(cfg: Mapping, reader: NuScenesConfig) -> Path:
+    """The folder of the converted scenes (``<cache_root>/nuscenes-scenes-<hash8>``), keyed by the
+    reader config and version: a conversion resumes there scene by scene."""
+    key = {"reader": _jsonable(reader), "reader_version": READER_VERSION}
+    return Path(cfg["cache_root"]) / f"nuscenes-scenes-{config_hash(key)[:8]}"
 
 
 def sample_config(cfg: Mapping) -> Any:

@@ -2,7 +2,10 @@
 
 A key frame t0 is every ``keyframe_stride``-th step (``scn.meta``, default 5 steps of 0.1 s);
 a sample is emitted for each t0 with 3 history key frames before it and a full 3 s future
-inside the scenario. Every coordinate is in the ego frame at t0 (:mod:`ntt.frames`).
+inside the scenario. With ``SampleConfig.pad_history`` (the VAD protocol on nuScenes) the t0
+start at the scenario's first step instead: a history frame before it is that first step (the
+ego pose, the agents' raster frame), and ``ego_history_mask`` marks the frames that are real.
+Every coordinate is in the ego frame at t0 (:mod:`ntt.frames`).
 
 Randomness is reproducible: the navigation noise and worn markings come from
 ``(seed, scenario_index)`` (once per drive), the per-frame sensor effects from
@@ -41,25 +44,40 @@ def _rng(seed: int, scenario_index: int, stream: int, *more: int) -> np.random.G
     return np.random.default_rng([seed, scenario_index, stream, *more])
 
 
+def _speed(ego: EgoTrack, t: int, dt: float) -> float:
+    """The backward difference of the positions at step t >= 1 along the heading at t (m/s)."""
+    return float((ego.xy[t] - ego.xy[t - 1]) @ np.array([np.cos(ego.yaw[t]), np.sin(ego.yaw[t])])) / dt
+
+
+def _yaw_rate(ego: EgoTrack, t: int, dt: float) -> float:
+    """The backward difference of the yaw at step t >= 1 (rad/s)."""
+    return float(wrap_angle(ego.yaw[t] - ego.yaw[t - 1])) / dt
+
+
 def ego_status(ego: EgoTrack, s: int, dt: float, window_s: float = 0.0) -> np.ndarray:
     """**EGO STATUS: leaks the answer in open-loop evaluation** (ego status alone reaches
     competitive L2). (3,) speed (m/s, signed along the heading at ``s``), acceleration (m/s^2,
-    along the heading), yaw rate (rad/s) at step ``s``.
+    along the heading), yaw rate (rad/s) at step ``s``, estimated from the poses of the steps
+    up to ``s`` (a source's measured status replaces it: ``EgoTrack.status``).
 
     ``window_s`` > 0: the first and second derivatives at ``s`` of a least-squares quadratic fit,
     per coordinate, to the track's positions (and a fit to its unwrapped yaw) over the steps
     ``s - w .. s``, w = round(window_s / dt) (at least 2, at most ``s``): exact on a track of
     constant acceleration and turn rate, and far less noisy than differences of logged poses.
-    ``window_s`` = 0: backward finite differences of the steps s-2 .. s."""
+    ``window_s`` = 0: backward finite differences of the steps s-2 .. s.
+
+    At s < 2 (the first steps of a scenario, key frames of ``SampleConfig.pad_history``) both
+    use what exists: at s = 1 the one-step differences (speed, yaw rate; acceleration 0), at
+    s = 0 zeros (no past: the padded history shows the ego standing there too)."""
+    if s == 0:
+        return np.zeros(3, dtype=np.float32)
+    if s == 1:
+        return np.array([_speed(ego, 1, dt), 0.0, _yaw_rate(ego, 1, dt)], dtype=np.float32)
     if window_s <= 0:
-
-        def speed(t: int) -> float:
-            return (
-                float((ego.xy[t] - ego.xy[t - 1]) @ np.array([np.cos(ego.yaw[t]), np.sin(ego.yaw[t])])) / dt
-            )
-
-        yaw_rate = float(wrap_angle(ego.yaw[s] - ego.yaw[s - 1])) / dt
-        return np.array([speed(s), (speed(s) - speed(s - 1)) / dt, yaw_rate], dtype=np.float32)
+        speed = _speed(ego, s, dt)
+        return np.array(
+            [speed, (speed - _speed(ego, s - 1, dt)) / dt, _yaw_rate(ego, s, dt)], dtype=np.float32
+        )
     w = min(max(round(window_s / dt), 2), s)
     heading = np.array([np.cos(ego.yaw[s]), np.sin(ego.yaw[s])])
     t = np.arange(-w, 1) * dt
@@ -124,10 +142,11 @@ class ScenarioContext:
             ),
         )
 
-    def key_steps(self, num_steps: int) -> range:
-        """t0 steps with full history (3 key frames before) and future (6 key frames after)."""
+    def key_steps(self, num_steps: int, pad_history: bool = False) -> range:
+        """t0 steps with a full future (6 key frames after) and a full history (3 key frames
+        before), or, ``pad_history``, from the first step on (see the module docstring)."""
         k = self.stride
-        return range((HISTORY_FRAMES - 1) * k, num_steps - FUTURE_FRAMES * k, k)
+        return range(0 if pad_history else (HISTORY_FRAMES - 1) * k, num_steps - FUTURE_FRAMES * k, k)
 
 
 def _at_steps(a: np.ndarray, agents: np.ndarray, steps: np.ndarray) -> np.ndarray:
@@ -161,6 +180,8 @@ def samples_at(
     yaws = [float(y) for y in scn.ego.yaw[steps]]
     cs, sn, ego_yaw = np.array([np.cos(y) for y in yaws]), np.array([np.sin(y) for y in yaws]), np.array(yaws)
     hist = steps[:, None] + k * np.arange(1 - H, 1)  # (S, 4)
+    hist_mask = hist >= 0  # (S, 4): False for a frame before the scenario's start, padded with step 0
+    hist = np.maximum(hist, 0)
     fut = steps[:, None] + k * np.arange(1, FUTURE_FRAMES + 1)  # (S, 6)
     frames = np.concatenate([hist, fut], axis=1)
     of = np.repeat(np.arange(S), frames.shape[1])
@@ -197,6 +218,8 @@ def samples_at(
     agents = agent_layers_frames(boxes, frame, views, ctx.grid, cfg.raster, rngs).reshape(
         S, H, *ctx.grid.shape
     )
+    if not hist_mask.all():  # a padded frame: a copy of the sample's first real one (step 0, same noise)
+        agents = agents[np.arange(S)[:, None], np.maximum(np.arange(H), hist_mask.argmax(1)[:, None])]
     static = static_layers_frames(ctx.static, ctx.grid, origins, yaws)
     maps = map_elements_frames(ctx.map_index, origins, yaws, ctx.box, cfg.map)
 
@@ -225,14 +248,15 @@ def samples_at(
     window = int(np.ceil(cfg.nav.search_ahead / ctx.nav.spacing))
     dec = ctx.decision
     route_s = route_positions(dec.poly, origins, ego_yaw) if dec.junctions else np.zeros(S)  # (S,) m
+    measured = None if scn.ego.status is None else scn.ego.status[steps].astype(np.float32)  # (S, 3)
     for n, s in enumerate(steps.tolist()):
         origin, a, b = origins[n], split[n], split[n + 1]
         path, nav_at = nav_path(
             ctx.nav, origin, yaws[n], cfg.nav.num_points, nav_at or 0, None if nav_at is None else window
         )
         ego_future = poses[n, H:]
-        # EGO STATUS: leaks the answer (open loop)
-        status = ego_status(scn.ego, s, scn.dt, cfg.status_window_s)
+        # EGO STATUS: leaks the answer (open loop); the source's measured one, else estimated from the poses
+        status = measured[n] if measured is not None else ego_status(scn.ego, s, scn.dt, cfg.status_window_s)
         junction = dec.next_junction(float(route_s[n]), float(status[0]), poses[n, :H, 2])
         samples.append(
             {
@@ -244,6 +268,7 @@ def samples_at(
                 "agent_future": future[a:b],
                 "agent_future_mask": fmask[a:b],
                 "ego_history": poses[n, :H],
+                "ego_history_mask": hist_mask[n],
                 "ego_future": ego_future,
                 "ego_future_mask": fut[n] < scn.num_steps,
                 "ego_status": status,  # EGO STATUS: leaks the answer (open loop)
@@ -266,10 +291,13 @@ def build_samples(
 ) -> list[dict[str, np.ndarray]]:
     """Every sample of a scenario, in key-frame order (see the module docstring).
 
-    ``meta`` holds (scenario_index, t0 step index into the scenario). Raises DataError for a
-    scenario the builder cannot use (key-frame stride, route), ValueError for negative seeds."""
+    ``ego_history`` (4, 3) holds the ego poses of the history key frames t0 - 1.5 s .. t0,
+    ``ego_history_mask`` (4,) bool True where that frame is a real step of the scenario (False:
+    before its start, padded with its first step; only with ``cfg.pad_history``); ``meta``
+    holds (scenario_index, t0 step index into the scenario). Raises DataError for a scenario
+    the builder cannot use (key-frame stride, route), ValueError for negative seeds."""
     if seed < 0 or scenario_index < 0:
         raise ValueError(f"seed and scenario_index must be >= 0, got {seed}, {scenario_index}")
     ctx = ScenarioContext.build(scn, cfg, scenario_index, seed)
-    steps = np.asarray(ctx.key_steps(scn.num_steps), dtype=np.int64)
+    steps = np.asarray(ctx.key_steps(scn.num_steps, cfg.pad_history), dtype=np.int64)
     return samples_at(scn, ctx, cfg, steps, scenario_index, seed)[0] if len(steps) else []

@@ -92,6 +92,11 @@ class SampleConfig:
     # to the last status_window_s of the track (s). On the real scenes' 10 Hz poses the differences
     # put the acceleration's p5 / p95 at -9.6 / +9.2 m/s^2, a 1 s fit at -1.2 / +0.4
     status_window_s: float = 0.0
+    # key frames: False (default): every t0 with 3 history key frames (1.5 s) and 6 future ones inside the
+    # scenario; True (the VAD protocol, nuScenes' evaluated key frames): from the scenario's first step on, a
+    # history frame before its start padded with that first step (ego pose, agent raster frame) and marked
+    # False in ego_history_mask: 3 more samples per scenario, its number of key frames - 6 in all
+    pad_history: bool = False
     map: MapElementConfig = field(default_factory=MapElementConfig)
     nav: NavConfig = field(default_factory=NavConfig)
     raster: RasterConfig = field(default_factory=RasterConfig)

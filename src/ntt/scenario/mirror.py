@@ -2,11 +2,14 @@
 
 The reflection of a right-hand-traffic drive is a left-hand-traffic drive (Singapore, the UK,
 Japan; about half of nuScenes is recorded in Singapore) of the same physics: every position and
-velocity gets its y negated, every heading its sign (yaw -> -yaw), and a lane's left neighbour
+velocity gets its y negated, every heading its sign (yaw -> -yaw), so does the ego's measured
+yaw rate (its speed and acceleration along the heading stay), and a lane's left neighbour
 becomes its right one. Lanes keep their driving direction, so the lane graph (successors, roads,
 connectors) is unchanged; polygons keep their points (their winding reverses, which nothing
-reads). The procedural world draws right-hand towns and mirrors a share of them
-(``TownStyle.left_hand_share``); ``meta["traffic_side"]`` says which a scenario is.
+reads). Camera images cannot be reflected with the scene (a flipped image is not what a
+mirrored camera rig would see), so a scenario with cameras is not mirrored. The procedural
+world draws right-hand towns and mirrors a share of them (``TownStyle.left_hand_share``);
+``meta["traffic_side"]`` says which a scenario is.
 """
 
 from __future__ import annotations
@@ -45,13 +48,24 @@ def mirror_map(m: MapData) -> MapData:
 def mirror_scenario(s: Scenario) -> Scenario:
     """The scenario reflected across its global x axis (see the module docstring); its
     ``meta["traffic_side"]`` switches between "right" and "left" (a scenario without one is
-    taken as right-hand)."""
+    taken as right-hand). Raises ValueError for a scenario with cameras."""
     side = s.meta.get("traffic_side", TRAFFIC_SIDES[0])
     if side not in TRAFFIC_SIDES:
         raise ValueError(f"meta traffic_side must be one of {TRAFFIC_SIDES}, got {side!r}")
+    if s.cameras is not None:
+        raise ValueError(
+            f"scenario {s.scenario_id} has cameras: its images cannot be mirrored with the scene "
+            "(a flipped image is not what the reflected rig would see)"
+        )
     a = s.agents
     agents = dataclasses.replace(a, xy=reflect(a.xy), yaw=wrap_angle(-a.yaw), vel=reflect(a.vel))
-    ego = dataclasses.replace(s.ego, xy=reflect(s.ego.xy), yaw=wrap_angle(-s.ego.yaw), vel=reflect(s.ego.vel))
+    ego = dataclasses.replace(
+        s.ego,
+        xy=reflect(s.ego.xy),
+        yaw=wrap_angle(-s.ego.yaw),
+        vel=reflect(s.ego.vel),
+        status=None if s.ego.status is None else s.ego.status * np.array([1.0, 1.0, -1.0]),
+    )
     return dataclasses.replace(
         s,
         map=mirror_map(s.map),

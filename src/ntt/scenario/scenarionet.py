@@ -28,14 +28,10 @@ ego
     ["ego_size_swapped"]``).
 route
     The file has none. The route is **the ego's logged path over the whole scene, start to end**
-    (what a routing service queried with the scene's start and end returns, as in the paper),
-    not the next 3 s of any sample: ``polyline`` = that path resampled every
-    ``route_spacing_m`` (stops removed; first and last pose kept exactly), ``lanes`` = the lane
-    nearest each ego pose by position and heading, consecutive repeats removed. Road-level
-    simplification and meter-level noise are the navigation-path module's job. An ego that
-    waits the whole scene (nuScenes has several at junctions) has a route of a few points on
-    the lane it stands in; validation extends it along the lane graph
-    (:mod:`ntt.scenario.validate`, ``meta["route_extended_m"]``).
+    (:mod:`ntt.scenario.logged_route`, resampled every ``route_spacing_m``). An ego that waits the
+    whole scene (nuScenes has several at junctions) has a route of a few points on the lane it
+    stands in; validation extends it along the lane graph (:mod:`ntt.scenario.validate`,
+    ``meta["route_extended_m"]``).
 bounds
     Before the lane graph and the route are built (both allocate in proportion to the scene's
     size) the scene is checked against :mod:`ntt.scenario.bounds`: an ego jump of impossible speed,
@@ -53,11 +49,12 @@ from typing import Any, NoReturn
 import numpy as np
 
 from ntt.frames import SIM_DT, STEPS_PER_KEYFRAME
-from ntt.geometry import arc_length, headings, interpolate_at, point_to_polyline
+from ntt.geometry import headings, point_to_polyline
 from ntt.scenario import bounds
 from ntt.scenario.errors import DataError
-from ntt.scenario.lane_graph import LaneGraph, LaneGraphConfig, densify, infer_lane_graph, match_lanes
-from ntt.scenario.schema import EgoTrack, MapData, Route, Scenario, Tracks
+from ntt.scenario.lane_graph import LaneGraphConfig, infer_lane_graph
+from ntt.scenario.logged_route import distinct_points, logged_route
+from ntt.scenario.schema import EgoTrack, MapData, Scenario, Tracks
 from ntt.scenario.validate import validate_scenario
 from ntt.vocabulary import CYCLIST, OBSTACLE, PEDESTRIAN, VEHICLE
 
@@ -141,12 +138,6 @@ def _load(path: Path, r: _Reader) -> dict:
     return data
 
 
-def _distinct(poly: np.ndarray) -> np.ndarray:
-    """Drop consecutive repeated points of a polyline (N, 2)."""
-    step = np.linalg.norm(np.diff(poly, axis=0), axis=1) > 1e-6
-    return poly[np.concatenate([[True], step])]
-
-
 def _open_ring(poly: np.ndarray) -> np.ndarray:
     return poly[:-1] if len(poly) > 1 and np.allclose(poly[0], poly[-1]) else poly
 
@@ -176,7 +167,9 @@ def _read_map(features: Any, nuscenes: bool, cfg: ScenarioNetConfig, r: _Reader)
             ignored[kind] += 1
             continue
         key = "polygon" if kind == CROSSING_TYPE else "polyline"
-        poly = _distinct(r.array(r.get(feat, key, f"map feature '{fid}'"), f"{fid}.{key}", None, 2, True))
+        poly = distinct_points(
+            r.array(r.get(feat, key, f"map feature '{fid}'"), f"{fid}.{key}", None, 2, True)
+        )
         if kind == CROSSING_TYPE:
             poly = _open_ring(poly)
         if len(poly) < (3 if kind == CROSSING_TYPE else 2):
@@ -301,21 +294,6 @@ def _read_tracks(raw: Any, sdc_id: str, steps: int, r: _Reader) -> tuple[EgoTrac
     return ego, tracks, meta | {"agents_without_valid_steps": never_valid}
 
 
-def _route(ego: EgoTrack, mapdata: MapData, cfg: ScenarioNetConfig) -> Route:
-    """The whole logged ego path as the route (see the module docstring)."""
-    cum = arc_length(ego.xy)
-    s = np.arange(0.0, cum[-1], cfg.route_spacing_m)
-    polyline = interpolate_at(ego.xy, np.concatenate([s, [cum[-1]]]))
-    polyline[0], polyline[-1] = ego.xy[0], ego.xy[-1]
-    polyline = _distinct(polyline)
-    points = densify(mapdata.lanes, cfg.lane_graph.probe_spacing_m)
-    graph = LaneGraph(mapdata.lane_successors, mapdata.lane_left, mapdata.lane_right, mapdata.lane_road)
-    matched = match_lanes(points, graph, ego.xy, ego.yaw, cfg.lane_graph)
-    matched = matched[matched >= 0]
-    keep = np.concatenate([[True], matched[1:] != matched[:-1]]) if len(matched) else np.zeros(0, bool)
-    return Route(lanes=matched[keep].tolist(), polyline=polyline)
-
-
 def read_scenarionet(path: str | Path, cfg: ScenarioNetConfig | None = None, **validate_kwargs) -> Scenario:
     """Read one ScenarioNet pickle into a validated Scenario (global frame, dt = 0.1 s).
 
@@ -349,7 +327,7 @@ def read_scenarionet(path: str | Path, cfg: ScenarioNetConfig | None = None, **v
         map=mapdata,
         agents=tracks,
         ego=ego,
-        route=_route(ego, mapdata, cfg),
+        route=logged_route(ego.xy, ego.yaw, mapdata, cfg.lane_graph, cfg.route_spacing_m),
         meta={
             "file": path.name,
             "map": md.get("map"),

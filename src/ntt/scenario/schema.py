@@ -88,13 +88,19 @@ class Tracks:
 
 @dataclass
 class EgoTrack:
-    """The ego vehicle: xy (T, 2), yaw (T,), vel (T, 2); box length x width (m). Always valid."""
+    """The ego vehicle: xy (T, 2), yaw (T,), vel (T, 2); box length x width (m). Always valid.
+
+    status (T, 3) or None: **EGO STATUS (LEAK)** measured by the vehicle itself (nuScenes: the
+    CAN bus), per step: speed (m/s, along the heading), acceleration (m/s^2, along the heading),
+    yaw rate (rad/s). None: the sample builder estimates them from the poses
+    (:func:`ntt.sample.builder.ego_status`)."""
 
     xy: np.ndarray
     yaw: np.ndarray
     vel: np.ndarray
     length: float = EGO_LENGTH
     width: float = EGO_WIDTH
+    status: np.ndarray | None = None
 
 
 @dataclass
@@ -110,8 +116,29 @@ class Route:
 
 
 @dataclass
+class CameraRig:
+    """The surround cameras at the key frames, for a camera encoder; images are files, decoded
+    only on demand. K key frames, C cameras (nuScenes: 6), frames as nuScenes defines them:
+
+    channels    C camera names (``CAM_FRONT`` ...)
+    steps       (K,) the scenario steps of the key frames
+    paths       K lists of C image files (absolute paths)
+    intrinsics  (K, C, 3, 3) pinhole matrices (pixels)
+    sensor2ego  (K, C, 4, 4) camera frame -> the vehicle frame (rear axle) at the image's time
+    ego2global  (K, C, 4, 4) that vehicle frame -> the global frame (3-D, meters)
+    """
+
+    channels: tuple[str, ...]
+    steps: np.ndarray
+    paths: list[list[str]]
+    intrinsics: np.ndarray
+    sensor2ego: np.ndarray
+    ego2global: np.ndarray
+
+
+@dataclass
 class Scenario:
-    """A whole drive: map, agents, ego and route at a fixed dt."""
+    """A whole drive: map, agents, ego and route at a fixed dt (cameras: where the source has them)."""
 
     scenario_id: str
     source: str  # "procedural" | "scenarionet" | "nuscenes"
@@ -121,6 +148,7 @@ class Scenario:
     ego: EgoTrack
     route: Route
     meta: dict = field(default_factory=dict)  # town style, seed, file name, map name ...
+    cameras: CameraRig | None = None
 
     @property
     def num_steps(self) -> int:

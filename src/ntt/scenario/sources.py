@@ -5,6 +5,8 @@ Sources (``SOURCES``)
     ``procedural``  the embedded world: :func:`ntt.scenario.procedural.generate_scenario` from a
                     seed, a :class:`~ntt.scenario.procedural.TownStyle` and a ``TrafficConfig``.
     ``scenarionet`` a ScenarioNet ``.pkl`` file, read by :func:`ntt.scenario.scenarionet.read_scenarionet`.
+    ``nuscenes``    a scene of a nuScenes data root, read through nuscenes-devkit by
+                    :func:`ntt.scenario.nuscenes.reader.read_scene` (cached per scene in ``cache``).
 
 A yaml section (``conf/data/*.yaml``) holds overrides of a dataclass's defaults
 (:func:`from_overrides`): nested sections map to nested dataclasses, and an unknown key is an error.
@@ -17,12 +19,13 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from ntt.scenario.nuscenes.reader import NuScenesConfig, read_scene
 from ntt.scenario.procedural import TownStyle, TrafficConfig, generate_scenario
 from ntt.scenario.scenarionet import ScenarioNetConfig, read_scenarionet
 from ntt.scenario.schema import Scenario
 from ntt.scenario.validate import validate_scenario
 
-SOURCES = ("procedural", "scenarionet")
+SOURCES = ("procedural", "scenarionet", "nuscenes")
 
 
 @dataclass(frozen=True)
@@ -33,10 +36,12 @@ class ScenarioJob:
     split: str
     index: int  # scenario index in the split (Sample ``meta[0]``)
     seed: int  # procedural world seed; also seeds the sample builder (navigation noise)
-    path: str = ""  # scenarionet: the .pkl file
+    path: str = ""  # scenarionet: the .pkl file; nuscenes: the table folder <dataroot>/<version>
     style: Any = None  # procedural: TownStyle
     traffic: Any = None  # procedural: TrafficConfig
-    reader: Any = None  # scenarionet: ScenarioNetConfig
+    reader: Any = None  # scenarionet: ScenarioNetConfig; nuscenes: NuScenesConfig
+    scene: str = ""  # nuscenes: the scene name
+    cache: str = ""  # nuscenes: the converted scene's cache file
 
     @property
     def name(self) -> str:
@@ -48,6 +53,8 @@ def make_scenario(job: ScenarioJob) -> Scenario:
     """The (validated) Scenario of a job. Raises DataError naming the file and scene."""
     if job.source == "procedural":
         return validate_scenario(generate_scenario(job.seed, job.style, job.traffic), file=job.name)
+    if job.source == "nuscenes":
+        return read_scene(job.reader, job.scene, job.cache or None)  # validated, naming the root and scene
     return read_scenarionet(job.path, job.reader)  # validated by the reader, naming the same file
 
 
@@ -64,8 +71,11 @@ def traffic_config(cfg: Mapping) -> TrafficConfig:
     return from_overrides(TrafficConfig(), cfg.get("traffic") or {}, "traffic")
 
 
-def reader_config(cfg: Mapping) -> ScenarioNetConfig:
-    return from_overrides(ScenarioNetConfig(), cfg.get("reader") or {}, "reader")
+def reader_config(cfg: Mapping) -> ScenarioNetConfig | NuScenesConfig:
+    """The reader section of a real-data config: ScenarioNetConfig, or NuScenesConfig for
+    ``source: nuscenes``."""
+    default = NuScenesConfig() if cfg.get("source") == "nuscenes" else ScenarioNetConfig()
+    return from_overrides(default, cfg.get("reader") or {}, "reader")
 
 
 def from_overrides(default: Any, overrides: Mapping, where: str) -> Any:

@@ -104,6 +104,9 @@ def _check_ego(scn: Scenario, fail: Fail) -> None:
     _check_shape(e.vel, (t, 2), "ego.vel", fail)
     for name in ("xy", "yaw", "vel", "length", "width"):
         _check_finite(getattr(e, name), f"ego.{name}", fail)
+    if e.status is not None:  # measured speed, acceleration, yaw rate per step
+        _check_shape(e.status, (t, 3), "ego.status", fail)
+        _check_finite(e.status, "ego.status", fail)
     if e.length <= 0 or e.width <= 0:
         fail(f"ego size {e.length} x {e.width} m must be positive")
 
@@ -203,7 +206,8 @@ def validate_scenario(
     file             named in errors (default: ``scn.meta["file"]``)
     min_duration_s   shortest accepted scenario, (T - 1) * dt (s)
     min_route_m      shorter route polylines are extended along the lane graph towards this (m)
-    Raises DataError on: inconsistent shapes, non-finite map / ego / route values, dt <= 0,
+    Raises DataError on: inconsistent shapes, non-finite map / ego (its measured status
+    included) / route values, dt <= 0,
     too short a scenario, no lanes, out-of-range indices, a scene outside the bounds of
     :mod:`ntt.scenario.bounds`, agents all non-finite, a route that cannot have 2 distinct points.
     An ego that waits (never moves) is valid.

@@ -1,0 +1,1 @@
+"""nuScenes itself, read through nuscenes-devkit (the optional extra ``ntt[nuscenes]``)."""
