@@ -24,6 +24,7 @@ def fake_sample(rng: np.random.Generator, M: int, A: int, meta: tuple[int, int] 
         "agent_future": rng.normal(size=(A, 6, 3)).astype(f32),
         "agent_future_mask": np.asfortranarray(rng.random((A, 6)) > 0.3),  # as a transpose gives: F order
         "ego_history": rng.normal(size=(4, 3)).astype(f32),
+        "ego_history_mask": np.ones(4, dtype=bool),
         "ego_future": rng.normal(size=(6, 3)).astype(f32),
         "ego_future_mask": rng.random(6) > 0.2,
         "ego_status": rng.normal(size=3).astype(f32),
@@ -31,6 +32,7 @@ def fake_sample(rng: np.random.Generator, M: int, A: int, meta: tuple[int, int] 
         "turning": np.array(rng.random() > 0.5),
         "nav_path": rng.normal(size=(11, 2)).astype(f32),
         "nav_error": rng.normal(size=3).astype(f32),
+        "route_source": np.array(0, dtype=np.int64),
         "raster": (rng.random((8, 120, 60)) > 0.9).astype(np.uint8) * 255,
         "ego_size": np.array([4.084, 1.85], dtype=f32),
         "meta": np.array(meta, dtype=np.int64),

@@ -20,7 +20,7 @@ from ntt.data.splits import split_plan  # noqa: E402
 from ntt.data.storage import ensure_split  # noqa: E402
 from ntt.frames import wrap_angle  # noqa: E402
 from ntt.sample.builder import build_samples  # noqa: E402
-from ntt.sample.config import SampleConfig  # noqa: E402
+from ntt.sample.config import RasterConfig, SampleConfig  # noqa: E402
 from ntt.scenario.errors import DataError  # noqa: E402
 from ntt.scenario.nuscenes import devkit  # noqa: E402
 from ntt.scenario.nuscenes import reader as reader_module  # noqa: E402
@@ -34,7 +34,7 @@ from ntt.scenario.nuscenes.synthetic import (  # noqa: E402
 )
 from ntt.scenario.nuscenes.tracks import quaternion_yaw  # noqa: E402
 from ntt.scenario.procedural import TownStyle, TrafficConfig, generate_scenario  # noqa: E402
-from ntt.vocabulary import AGENT_CLASSES  # noqa: E402
+from ntt.vocabulary import AGENT_CLASSES, ROUTE_SOURCES  # noqa: E402
 
 SCENES = ("scene-0061", "scene-0103", "scene-0553")  # two of mini_train, one of mini_val
 SHORT = TrafficConfig(duration_s=12.0)
@@ -132,6 +132,36 @@ def test_agents_at_key_frames_are_the_annotated_boxes_in_wlh_order(synthetic, sc
         )
 
 
+def test_a_box_of_a_known_quaternion_lands_where_it_should_in_the_ego_frame(synthetic):
+    """A sample's agent box (ego frame at t0) from the devkit's own Box of the annotation and the
+    LiDAR-origin ego pose: position R(-yaw_ego) (box - ego), yaw = box yaw - ego yaw (pyquaternion)."""
+    from pyquaternion import Quaternion
+
+    root, _ = synthetic
+    nusc = devkit.open_root(str(root), "v1.0-mini").nusc
+    scn = read_nuscenes(_cfg(root, reference="rear_axle"), SCENES[0])
+    sample = build_samples(scn, SampleConfig(pad_history=True, raster=RasterConfig(noise=False)))[8]
+    t0 = int(sample["meta"][1])
+    token = scn.meta["sample_tokens"][t0 // 5]
+    lidar = nusc.get("sample_data", nusc.get("sample", token)["data"]["LIDAR_TOP"])
+    pose = nusc.get("ego_pose", lidar["ego_pose_token"])
+    ego_yaw = Quaternion(pose["rotation"]).yaw_pitch_roll[0]
+    inverse = Quaternion(pose["rotation"]).inverse
+    matched = 0
+    for ann_token in nusc.get("sample", token)["anns"]:
+        box = nusc.get_box(ann_token)
+        box.translate(-np.asarray(pose["translation"]))
+        box.rotate(inverse)  # the devkit's own global -> vehicle frame
+        hits = np.flatnonzero(np.linalg.norm(sample["agent_box"][:, :2] - box.center[:2], axis=1) < 1e-3)
+        if len(hits):
+            (row,) = hits
+            assert abs(wrap_angle(sample["agent_box"][row, 4] - box.orientation.yaw_pitch_roll[0])) < 1e-5
+            assert sample["agent_box"][row, 2:4] == pytest.approx([box.wlh[1], box.wlh[0]], abs=1e-5)
+            matched += 1
+    assert matched >= 3
+    assert abs(ego_yaw - scn.ego.yaw[t0]) < 1e-9
+
+
 def test_agents_between_key_frames_are_interpolated_and_moving_ones_have_velocity(scenes):
     scn = scenes[SCENES[0]]
     tr = scn.agents
@@ -211,6 +241,11 @@ def test_routes_logged_can_bus_and_latlon(synthetic, tmp_path):
     assert max(d) < 0.5
     with pytest.raises(DataError, match="no CAN bus route"):
         read_nuscenes(_cfg(root, route_source="can_bus"), SCENES[1])
+    # each source flagged in the Scenario and in every Sample
+    for scn, source in ((logged, "logged"), (can, "can_bus"), (ll, "latlon")):
+        assert scn.route.source == source
+        keys = {int(s["route_source"]) for s in build_samples(scn, SampleConfig(pad_history=True))}
+        assert keys == {ROUTE_SOURCES.index(source)}
 
 
 def test_latlon_to_map_inverts_the_devkits_forward_formula():

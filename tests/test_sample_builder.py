@@ -7,7 +7,7 @@ from synthetic import DT, Mover, _seg, build, straight_road_scenario, turn_scena
 from ntt.sample.builder import build_samples, ego_status
 from ntt.sample.config import SampleConfig
 from ntt.scenario.errors import DataError
-from ntt.vocabulary import PEDESTRIAN
+from ntt.vocabulary import PEDESTRIAN, ROUTE_SOURCES
 
 CONTRACT = {  # key: (shape with -1 for M / A, dtype), docs/architecture.md
     "map_points": ((-1, 20, 2), np.float32),
@@ -26,6 +26,7 @@ CONTRACT = {  # key: (shape with -1 for M / A, dtype), docs/architecture.md
     "turning": ((), np.bool_),
     "nav_path": ((11, 2), np.float32),
     "nav_error": ((3,), np.float32),
+    "route_source": ((), np.int64),
     "raster": ((8, 120, 60), np.uint8),
     "ego_size": ((2,), np.float32),
     "meta": ((2,), np.int64),
@@ -48,6 +49,7 @@ def test_every_sample_follows_the_contract():
             assert s[key].dtype == dtype, key
             assert s[key].shape == tuple(sizes.get(d, d) for d in shape), key
         assert s["meta"][0] == 7 and s["ego_future_mask"].all() and s["ego_history_mask"].all()
+        assert ROUTE_SOURCES[int(s["route_source"])] == "planned"  # a hand-made scenario's default
         np.testing.assert_array_equal(s["ego_history"][-1], 0.0)
         np.testing.assert_allclose(s["ego_size"], [4.084, 1.85])
 

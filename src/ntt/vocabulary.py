@@ -29,5 +29,11 @@ def command_name(command: int) -> str:
     return COMMANDS[command] if 0 <= command < len(COMMANDS) else "?"
 
 
+# Where a drive's route comes from (Route.source, Sample.route_source): planned = the procedural expert's
+# route plan, known before it drives; logged = the ego's own drive, start to end (ScenarioNet, nuScenes by
+# default: derived from the whole logged drive, so its exits are the ones the ego took); can_bus = the
+# nuScenes CAN bus baseline route; latlon = a route given in latitude / longitude (a map app's).
+ROUTE_SOURCES = ("planned", "logged", "can_bus", "latlon")
+
 # The ego box (m): the nuScenes ego vehicle, length x width.
 EGO_LENGTH, EGO_WIDTH = 4.084, 1.85

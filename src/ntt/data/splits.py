@@ -45,7 +45,7 @@ SPLITS = ("train", "val", "test")
 # what a split holds for the same config, so that caches built before are rebuilt, not reused.
 # 2: left-hand towns; the navigation path matched the way the ego faces.
 # 3: the ego status from a quadratic fit over a window (SampleConfig.status_window_s).
-# 4: the ego_history_mask key (SampleConfig.pad_history) and a source's measured ego status.
+# 4: the ego_history_mask and route_source keys (SampleConfig.pad_history), a source's measured ego status.
 BUILDER_VERSION = 4
 
 

@@ -36,6 +36,7 @@ from ntt.sample.raster import RasterGrid, agent_layers_frames
 from ntt.sample.static_raster import StaticRaster, build_static_raster, static_layers_frames
 from ntt.scenario.errors import DataError
 from ntt.scenario.schema import EgoTrack, Scenario
+from ntt.vocabulary import ROUTE_SOURCES
 
 _NAV, _WORN, _SENSOR = range(3)  # rng streams
 
@@ -248,6 +249,7 @@ def samples_at(
     window = int(np.ceil(cfg.nav.search_ahead / ctx.nav.spacing))
     dec = ctx.decision
     route_s = route_positions(dec.poly, origins, ego_yaw) if dec.junctions else np.zeros(S)  # (S,) m
+    route_source = np.array(ROUTE_SOURCES.index(scn.route.source), dtype=np.int64)
     measured = None if scn.ego.status is None else scn.ego.status[steps].astype(np.float32)  # (S, 3)
     for n, s in enumerate(steps.tolist()):
         origin, a, b = origins[n], split[n], split[n + 1]
@@ -276,6 +278,7 @@ def samples_at(
                 "turning": np.array(turning_from_future(ego_future), dtype=bool),  # LEAK: GT future
                 "nav_path": path,
                 "nav_error": ctx.nav.error.astype(np.float32),
+                "route_source": route_source,
                 "raster": np.concatenate([static[n], agents[n]]),
                 "ego_size": np.array([scn.ego.length, scn.ego.width], dtype=np.float32),
                 "meta": np.array([scenario_index, s], dtype=np.int64),

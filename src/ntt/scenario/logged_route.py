@@ -40,10 +40,15 @@ def logged_route(
     cum = arc_length(xy)
     polyline = interpolate_at(xy, np.concatenate([np.arange(0.0, cum[-1], spacing), [cum[-1]]]))
     polyline[0], polyline[-1] = xy[0], xy[-1]
-    return Route(lanes=route_lanes(xy, yaw, mapdata, cfg), polyline=distinct_points(polyline))
+    return Route(
+        lanes=route_lanes(xy, yaw, mapdata, cfg), polyline=distinct_points(polyline), source="logged"
+    )
 
 
-def polyline_route(polyline: np.ndarray, mapdata: MapData, cfg: LaneGraphConfig) -> Route:
-    """A route given as a polyline (R, 2) (a map service's): its lanes matched along its own headings."""
+def polyline_route(polyline: np.ndarray, mapdata: MapData, cfg: LaneGraphConfig, source: str) -> Route:
+    """A route given as a polyline (R, 2) (a map service's; ``source`` one of
+    ``ntt.vocabulary.ROUTE_SOURCES``): its lanes matched along its own headings."""
     polyline = distinct_points(np.asarray(polyline, dtype=np.float64))
-    return Route(lanes=route_lanes(polyline, headings(polyline), mapdata, cfg), polyline=polyline)
+    return Route(
+        lanes=route_lanes(polyline, headings(polyline), mapdata, cfg), polyline=polyline, source=source
+    )

@@ -71,6 +71,6 @@ def mirror_scenario(s: Scenario) -> Scenario:
         map=mirror_map(s.map),
         agents=agents,
         ego=ego,
-        route=Route(lanes=list(s.route.lanes), polyline=reflect(s.route.polyline)),
+        route=Route(lanes=list(s.route.lanes), polyline=reflect(s.route.polyline), source=s.route.source),
         meta={**s.meta, "traffic_side": TRAFFIC_SIDES[1 - TRAFFIC_SIDES.index(side)]},
     )

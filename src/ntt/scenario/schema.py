@@ -109,10 +109,12 @@ class Route:
 
     lanes     lane indices in driving order (may be empty where the source has no lane route)
     polyline  (R, 2) the drive's path from start to destination (global frame)
+    source    where it comes from: one of ``ntt.vocabulary.ROUTE_SOURCES``
     """
 
     lanes: list[int]
     polyline: np.ndarray
+    source: str = "planned"
 
 
 @dataclass

@@ -40,7 +40,7 @@ from ntt.scenario import bounds
 from ntt.scenario.errors import DataError
 from ntt.scenario.lane_graph import LaneGraph, LaneGraphConfig, densify, follow_lanes, match_lanes
 from ntt.scenario.schema import Route, Scenario, Tracks
-from ntt.vocabulary import AGENT_CLASSES
+from ntt.vocabulary import AGENT_CLASSES, ROUTE_SOURCES
 
 log = logging.getLogger(__name__)
 _END_HEADING_RUN_M = 2.0  # the route's heading at its end is taken over its last this many m
@@ -188,7 +188,7 @@ def _extend_route(scn: Scenario, min_route_m: float, fail: Fail) -> tuple[Route,
             if len(path) > 1:
                 lanes = list(route.lanes)
                 lanes += [k for k in used if not lanes or lanes[-1] != k]
-                out = Route(lanes=lanes, polyline=np.concatenate([poly, path[1:]]))
+                out = Route(lanes=lanes, polyline=np.concatenate([poly, path[1:]]), source=scn.route.source)
                 added = float(arc_length(path)[-1])
     if not (np.linalg.norm(np.diff(out.polyline, axis=0), axis=1) > 1e-9).any():
         fail("route polyline has fewer than 2 distinct points and no lane to follow from its end")
@@ -234,6 +234,8 @@ def validate_scenario(
         log.warning(
             "%s [scene %s]: dropped %d agents non-finite at every valid step", file, scn.scenario_id, dropped
         )
+    if scn.route.source not in ROUTE_SOURCES:
+        fail(f"route.source is {scn.route.source!r}, expected one of {ROUTE_SOURCES}")
     _check_polylines([scn.route.polyline], "route.polyline", 1, fail)
     bounds.check_route_size(scn.route.polyline, fail)
     _check_indices(np.asarray(scn.route.lanes, dtype=np.int64), scn.map.num_lanes, "route.lanes", fail)

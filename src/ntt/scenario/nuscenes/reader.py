@@ -55,7 +55,7 @@ class NuScenesConfig:
     dataroot: str = ""  # the nuScenes folder: <version>/, maps/expansion/, can_bus/, samples/
     version: str = "v1.0-mini"  # the table folder: v1.0-mini | v1.0-trainval | v1.0-test
     reference: str = "lidar"  # the ego track point: lidar (VAD's) | rear_axle (the devkit's ego pose)
-    route_source: str = "logged"  # logged | can_bus | latlon (routes.ROUTE_SOURCES)
+    route_source: str = "logged"  # logged | can_bus | latlon (routes.SOURCES)
     route_file: str = ""  # latlon: a JSON {scene name: [[lat, lon], ...]}
     route_spacing_m: float = 1.0  # the logged route's resampling
     route_before_m: float = 20.0  # a given route (can_bus, latlon) is cut from this far before the drive
@@ -68,9 +68,9 @@ class NuScenesConfig:
     def __post_init__(self) -> None:
         if self.reference not in REFERENCES:
             raise ValueError(f"reader.reference must be one of {REFERENCES}, got {self.reference!r}")
-        if self.route_source not in routes.ROUTE_SOURCES:
+        if self.route_source not in routes.SOURCES:
             raise ValueError(
-                f"reader.route_source must be one of {routes.ROUTE_SOURCES}, got {self.route_source!r}"
+                f"reader.route_source must be one of {routes.SOURCES}, got {self.route_source!r}"
             )
         if self.route_source == "latlon" and not self.route_file:
             raise ValueError(
@@ -107,7 +107,7 @@ def _route(
     if len(given) < 2:
         fail(f"the {cfg.route_source} route has {len(given)} points")
     cut = routes.cut_route(given, ego.xy, cfg.route_before_m, cfg.route_after_m)
-    return polyline_route(cut, mapdata, cfg.lane_graph), meta
+    return polyline_route(cut, mapdata, cfg.lane_graph, cfg.route_source), meta
 
 
 def read_nuscenes(cfg: NuScenesConfig, scene_name: str, **validate_kwargs) -> Scenario:

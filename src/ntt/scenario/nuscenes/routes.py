@@ -21,8 +21,9 @@ from pathlib import Path
 import numpy as np
 
 from ntt.geometry import arc_length, interpolate_at, point_to_polyline
+from ntt.vocabulary import ROUTE_SOURCES
 
-ROUTE_SOURCES = ("logged", "can_bus", "latlon")
+SOURCES = tuple(s for s in ROUTE_SOURCES if s != "planned")  # a log has no planned route
 EARTH_RADIUS_M = 6.378137e6  # the devkit's (nuscenes/scripts/export_poses.py), WGS 84 semi-major axis
 
 
