@@ -125,3 +125,21 @@ def test_lane_spacing_by_hand():
     # the oncoming centerline alone beside a lane 4.1 m away on the other side: the nearer wins
     both = np.stack([_line(0.3, 0.3), _line(3.8, 3.8, 30.0, -30.0), _line(-3.8, -3.8)])
     assert lane_spacing(both, np.full(3, CENTERLINE), np.array([0, 3]))[0] == pytest.approx(3.5)
+
+
+def test_padded_history_frames_give_no_acceleration(hand_split, tmp_path):
+    """A sample whose history before t0 - 0.5 s is padded (ego_history_mask False) has no past
+    motion to measure: its (v2 - v1) is left out of ego_accel."""
+
+    def padded_runner(job: ScenarioJob, sample_cfg: object) -> list[dict]:
+        out = hand_runner(job, sample_cfg)
+        out[0]["ego_history_mask"] = np.array([False, False, True, True])  # HAND[0] and HAND[2]
+        return out
+
+    jobs = [ScenarioJob("procedural", "val", i, i) for i in range(2)]
+    plan = SplitPlan("val", jobs, None, {"hand": 2}, runner=padded_runner)
+    build_split(plan, tmp_path / "padded", workers=1, shard_size=2, progress=False)
+    st = split_stats(tmp_path / "padded")
+    assert st["samples"] == 4
+    # HAND[1] and HAND[3] remain: 0 and -2; p5 = -2 + 0.05 * 2, p95 = -2 + 0.95 * 2
+    assert st["ego_accel"] == pytest.approx({"min": -2.0, "p5": -1.9, "p95": -0.1, "max": 0.0})

@@ -63,6 +63,8 @@ def split_stats(split_dir: str | Path, verify: bool = True) -> dict:
     spacing = np.concatenate(spacing) if shards else np.zeros(0)
     measured = spacing[np.isfinite(spacing)]
     nav = column("nav_path").reshape(len(status), -1, 2)
+    history = column("ego_history").reshape(-1, 4, 3)
+    real_history = column("ego_history_mask").reshape(-1, 4)[:, 1:].all(1)  # padded frames have no motion
     offset = nav_offset(nav)
     return {
         "split": manifest.get("split", split_dir.name),
@@ -80,7 +82,7 @@ def split_stats(split_dir: str | Path, verify: bool = True) -> dict:
         "map_elements_per_sample": _summary(counts("map"), COUNT_KEYS),
         "ego_speed": _summary(status[:, 0], SPEED_KEYS),
         "stopped_fraction": _mean(status[:, 0] < STOPPED_SPEED),
-        "ego_accel": _summary(history_accel(column("ego_history").reshape(-1, 4, 3)), ACCEL_KEYS),
+        "ego_accel": _summary(history_accel(history[real_history]), ACCEL_KEYS),
         "ego_lat_accel": _summary(np.abs(status[:, 0] * status[:, 2]), LAT_ACCEL_KEYS),
         "lane_spacing": {"measured": len(measured), **_summary(measured, SPACING_KEYS)},
         "nav_offset": _summary(offset, NAV_OFFSET_KEYS),
