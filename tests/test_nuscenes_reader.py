@@ -393,3 +393,36 @@ def test_real_mini_scenes_keep_the_devkits_poses_and_boxes():
             np.testing.assert_allclose(scn.ego.xy[5 * k], pose["translation"][:2], atol=1e-6)
         K = len(scn.meta["sample_tokens"])
         assert len(build_samples(scn, SampleConfig(pad_history=True))) == K - 6
+
+
+def test_ntt_train_runs_end_to_end_on_nuscenes(synthetic, tmp_path):
+    """data=nuscenes composes with the training tree: a fast_dev_run trains and tests on the scenes."""
+    import torch
+    from hydra import compose, initialize_config_dir
+    from tiny_run import CONF, TINY_MODEL, TINY_TRAIN
+
+    from ntt.cli.train import train
+
+    root, _ = synthetic
+    overrides = [
+        f"paths.data_dir={tmp_path / 'data'}",
+        f"paths.log_dir={tmp_path / 'logs'}",
+        "data=nuscenes",
+        f"data.reader.dataroot={root}",
+        f"data.splits.train=[{SCENES[0]},{SCENES[2]}]",
+        f"data.splits.val=[{SCENES[1]}]",
+        f"data.splits.test=[{SCENES[1]}]",
+        "data.num_workers=0",
+        "data.workers=1",
+        "data.batch_size=2",
+        *TINY_MODEL,
+        *TINY_TRAIN,
+        "debug=fast_dev_run",
+        "test=true",
+    ]
+    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+        cfg = compose(config_name="train", overrides=overrides)
+    cfg.paths.output_dir = str(tmp_path / "logs" / "train" / cfg.run_name)
+    metrics = train(cfg)
+    assert torch.isfinite(torch.tensor(metrics["train/loss"]))
+    assert metrics["test/all/n"] > 0
