@@ -60,6 +60,20 @@ def scenes(synthetic):
     return {name: read_nuscenes(_cfg(root, reference="rear_axle"), name) for name in SCENES}
 
 
+@pytest.fixture(scope="module", params=["synthetic", "real"])
+def devkit_scenes(request, synthetic):
+    """(data root, {name: Scenario, reference rear_axle}) for the invariants against the devkit's
+    own records: the tests' root, and the real v1.0-mini where NUSCENES_DATAROOT points at one."""
+    if request.param == "synthetic":
+        root, names = synthetic[0], SCENES
+    elif not REAL_ROOT:
+        pytest.skip("NUSCENES_DATAROOT is not set (a v1.0-mini data root)")
+    else:
+        root = Path(REAL_ROOT)
+        names = [s["name"] for s in devkit.open_root(REAL_ROOT, "v1.0-mini").nusc.scene]
+    return root, {name: read_nuscenes(_cfg(root, reference="rear_axle"), name) for name in names}
+
+
 def _heading(yaw: np.ndarray) -> np.ndarray:
     return np.stack([np.cos(yaw), np.sin(yaw)], axis=-1)
 
@@ -67,10 +81,10 @@ def _heading(yaw: np.ndarray) -> np.ndarray:
 # ---- time, ego, agents -------------------------------------------------------------------------
 
 
-def test_key_frames_are_steps_5k_and_the_ego_is_the_devkit_pose_there(synthetic, scenes):
-    root, written = synthetic
+def test_key_frames_are_steps_5k_and_the_ego_is_the_devkit_pose_there(devkit_scenes):
+    root, scenes = devkit_scenes
     nusc = devkit.open_root(str(root), "v1.0-mini").nusc
-    for name, scn in scenes.items():
+    for scn in scenes.values():
         tokens = scn.meta["sample_tokens"]
         assert scn.num_steps == 5 * (len(tokens) - 1) + 1
         for k, token in enumerate(tokens):
@@ -78,7 +92,6 @@ def test_key_frames_are_steps_5k_and_the_ego_is_the_devkit_pose_there(synthetic,
             pose = nusc.get("ego_pose", sd["ego_pose_token"])
             np.testing.assert_allclose(scn.ego.xy[5 * k], pose["translation"][:2], atol=1e-9)
             assert abs(wrap_angle(scn.ego.yaw[5 * k] - quaternion_yaw(pose["rotation"]))) < 1e-9
-        assert len(tokens) == len(written[name].keyframe_times)
 
 
 def test_the_ego_track_is_the_procedural_drive_at_every_step(synthetic, scenes):
@@ -102,23 +115,30 @@ def test_the_lidar_reference_moves_the_track_forward_by_the_lidar_offset(synthet
     assert lidar.meta["reference"] == "lidar" and rear.meta["reference"] == "rear_axle"
 
 
-def test_agents_at_key_frames_are_the_annotated_boxes_in_wlh_order(synthetic, scenes):
-    root, written = synthetic
+def test_agents_at_key_frames_are_the_annotated_boxes_in_wlh_order(devkit_scenes):
+    root, scenes = devkit_scenes
     nusc = devkit.open_root(str(root), "v1.0-mini").nusc
+    for scn in scenes.values():
+        checked = 0
+        for k, token in enumerate(scn.meta["sample_tokens"]):
+            for ann_token in nusc.get("sample", token)["anns"]:
+                ann = nusc.get("sample_annotation", ann_token)
+                if ann["instance_token"] not in scn.agents.ids:  # not of the 10 detection classes
+                    continue
+                a = scn.agents.ids.index(ann["instance_token"])
+                assert scn.agents.valid[a, 5 * k]
+                np.testing.assert_allclose(scn.agents.xy[a, 5 * k], ann["translation"][:2], atol=1e-9)
+                w, length, _ = ann["size"]
+                assert (scn.agents.width[a], scn.agents.length[a]) == pytest.approx((w, length))
+                assert abs(wrap_angle(scn.agents.yaw[a, 5 * k] - quaternion_yaw(ann["rotation"]))) < 1e-9
+                checked += 1
+        assert checked > 20
+
+
+def test_each_instance_is_its_procedural_agent(synthetic, scenes):
+    """Against the truth: each instance is its agent, offset, at every valid key frame."""
+    _, written = synthetic
     scn = scenes[SCENES[0]]
-    checked = 0
-    for k, token in enumerate(scn.meta["sample_tokens"]):
-        for ann_token in nusc.get("sample", token)["anns"]:
-            ann = nusc.get("sample_annotation", ann_token)
-            a = scn.agents.ids.index(ann["instance_token"])
-            assert scn.agents.valid[a, 5 * k]
-            np.testing.assert_allclose(scn.agents.xy[a, 5 * k], ann["translation"][:2], atol=1e-9)
-            w, length, _ = ann["size"]
-            assert (scn.agents.width[a], scn.agents.length[a]) == pytest.approx((w, length))
-            assert abs(wrap_angle(scn.agents.yaw[a, 5 * k] - quaternion_yaw(ann["rotation"]))) < 1e-9
-            checked += 1
-    assert checked > 20
-    # against the procedural truth: each instance is its agent, offset, at every valid key frame
     truth, offset = written[SCENES[0]].scenario, written[SCENES[0]].offset
     instance_agent = written[SCENES[0]].instance_agent
     for a, token in enumerate(scn.agents.ids):
@@ -132,14 +152,14 @@ def test_agents_at_key_frames_are_the_annotated_boxes_in_wlh_order(synthetic, sc
         )
 
 
-def test_a_box_of_a_known_quaternion_lands_where_it_should_in_the_ego_frame(synthetic):
+def test_a_box_of_a_known_quaternion_lands_where_it_should_in_the_ego_frame(devkit_scenes):
     """A sample's agent box (ego frame at t0) from the devkit's own Box of the annotation and the
-    LiDAR-origin ego pose: position R(-yaw_ego) (box - ego), yaw = box yaw - ego yaw (pyquaternion)."""
+    rear-axle ego pose: position R(-yaw_ego) (box - ego), yaw = box yaw - ego yaw (pyquaternion)."""
     from pyquaternion import Quaternion
 
-    root, _ = synthetic
+    root, scenes = devkit_scenes
     nusc = devkit.open_root(str(root), "v1.0-mini").nusc
-    scn = read_nuscenes(_cfg(root, reference="rear_axle"), SCENES[0])
+    scn = next(iter(scenes.values()))
     sample = build_samples(scn, SampleConfig(pad_history=True, raster=RasterConfig(noise=False)))[8]
     t0 = int(sample["meta"][1])
     token = scn.meta["sample_tokens"][t0 // 5]
@@ -257,27 +277,27 @@ def test_latlon_to_map_inverts_the_devkits_forward_formula():
     np.testing.assert_allclose(latlon_to_map(latlon, origin), pts, atol=0.01)
 
 
-def test_cameras_carry_files_and_calibration_per_key_frame(synthetic, scenes):
-    root, _ = synthetic
-    scn = scenes[SCENES[0]]
-    rig = scn.cameras
-    K = len(scn.meta["sample_tokens"])
-    assert rig.intrinsics.shape == (K, 6, 3, 3) and rig.sensor2ego.shape == (K, 6, 4, 4)
-    assert rig.ego2global.shape == (K, 6, 4, 4) and rig.steps.tolist() == list(range(0, 5 * K, 5))
-    assert all(Path(p).is_file() for row in rig.paths for p in row)
-    np.testing.assert_allclose(rig.sensor2ego[:, :, 3], np.tile([0, 0, 0, 1.0], (K, 6, 1)))
-    front = list(rig.channels).index("CAM_FRONT")
-    optical_axis = rig.sensor2ego[0, front, :3, 2]  # camera z (forward) in the vehicle frame: +x
-    assert optical_axis[0] > 0.99
-    assert read_nuscenes(_cfg(root, cameras=False), SCENES[0]).cameras is None
+def test_cameras_carry_files_and_calibration_per_key_frame(devkit_scenes):
+    root, scenes = devkit_scenes
+    for scn in scenes.values():
+        rig = scn.cameras
+        K = len(scn.meta["sample_tokens"])
+        assert rig.intrinsics.shape == (K, 6, 3, 3) and rig.sensor2ego.shape == (K, 6, 4, 4)
+        assert rig.ego2global.shape == (K, 6, 4, 4) and rig.steps.tolist() == list(range(0, 5 * K, 5))
+        assert all(Path(p).is_file() for row in rig.paths for p in row)
+        np.testing.assert_allclose(rig.sensor2ego[:, :, 3], np.tile([0, 0, 0, 1.0], (K, 6, 1)))
+        front = list(rig.channels).index("CAM_FRONT")
+        optical_axis = rig.sensor2ego[0, front, :3, 2]  # camera z (forward) in the vehicle frame: +x
+        assert optical_axis[0] > 0.99
+    assert read_nuscenes(_cfg(root, cameras=False), next(iter(scenes))).cameras is None
 
 
 # ---- the VAD protocol ---------------------------------------------------------------------------
 
 
-def test_fut_valid_samples_from_the_first_key_frame(scenes):
+def test_fut_valid_samples_from_the_first_key_frame(devkit_scenes):
     """VAD evaluates every key frame with 6 future key frames: K - 6 samples per scene."""
-    scn = scenes[SCENES[0]]
+    scn = next(iter(devkit_scenes[1].values()))
     K = len(scn.meta["sample_tokens"])
     padded = build_samples(scn, SampleConfig(pad_history=True))
     assert len(padded) == K - 6
@@ -376,23 +396,6 @@ def test_an_unknown_scene_and_bad_reader_options(synthetic):
         _cfg(root, reference="roof")
     with pytest.raises(ValueError, match="route_file"):
         _cfg(root, route_source="latlon")
-
-
-# ---- the real v1.0-mini, where present -----------------------------------------------------------
-
-
-@pytest.mark.skipif(not REAL_ROOT, reason="NUSCENES_DATAROOT is not set (a v1.0-mini data root)")
-def test_real_mini_scenes_keep_the_devkits_poses_and_boxes():
-    nusc = devkit.open_root(REAL_ROOT, "v1.0-mini").nusc
-    for scene in nusc.scene:
-        scn = read_nuscenes(NuScenesConfig(dataroot=REAL_ROOT, reference="rear_axle"), scene["name"])
-        for k, token in enumerate(scn.meta["sample_tokens"]):
-            sample = nusc.get("sample", token)
-            lidar = nusc.get("sample_data", sample["data"]["LIDAR_TOP"])
-            pose = nusc.get("ego_pose", lidar["ego_pose_token"])
-            np.testing.assert_allclose(scn.ego.xy[5 * k], pose["translation"][:2], atol=1e-6)
-        K = len(scn.meta["sample_tokens"])
-        assert len(build_samples(scn, SampleConfig(pad_history=True))) == K - 6
 
 
 def test_ntt_train_runs_end_to_end_on_nuscenes(synthetic, tmp_path):
