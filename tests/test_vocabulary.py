@@ -51,7 +51,7 @@ def test_metrics_and_model_take_the_vocabulary_not_the_data_internals():
 
 # the data layers from the bottom up: each imports only the ground floor and the layers below it
 DATA_LAYERS = ("ntt.scenario", "ntt.sample", "ntt.data")
-GROUND = ("ntt.vocabulary", "ntt.frames", "ntt.geometry", "ntt.paths")
+GROUND = ("ntt.vocabulary", "ntt.frames", "ntt.geometry", "ntt.camera_rig", "ntt.paths")
 
 
 def test_data_layers_import_only_downwards():

@@ -41,6 +41,8 @@ sample:                         # SampleConfig overrides (ntt/sample/config.py):
   nav:                          # NavConfig (ntt/sample/config.py)
     num_points: 10              # m: navigation points after the start point (paper: 10, 5 m apart)
     noise: true                 # meter-level route error (lateral bias, shift, jitter); false: exact road path
+  cameras:                      # CameraConfig (ntt/sample/config.py): six surround camera images per sample
+    enabled: false              # true: cam_images (6 x 3 x 96 x 176 uint8, ~300 KB a sample), cam_intrinsics, cam_to_ego
   raster:                       # RasterConfig (ntt/sample/config.py)
     motion_compensated: true    # history agent frames in the t0 ego frame (false: each in its own ego frame)
     noise: true                 # sensor effects (occlusion, misses, false boxes, position noise, worn paint)

@@ -35,5 +35,9 @@ def command_name(command: int) -> str:
 # nuScenes CAN bus baseline route; latlon = a route given in latitude / longitude (a map app's).
 ROUTE_SOURCES = ("planned", "logged", "can_bus", "latlon")
 
+# Box heights (m) per agent class (AGENT_CLASSES order), for what draws or writes 3-D boxes: the camera
+# renderer's cuboids, the synthetic nuScenes annotations.
+AGENT_HEIGHTS = (1.7, 1.75, 1.1, 1.0)
+
 # The ego box (m): the nuScenes ego vehicle, length x width.
 EGO_LENGTH, EGO_WIDTH = 4.084, 1.85

@@ -9,7 +9,8 @@ Every coordinate is in the ego frame at t0 (:mod:`ntt.frames`).
 
 Randomness is reproducible: the navigation noise and worn markings come from
 ``(seed, scenario_index)`` (once per drive), the per-frame sensor effects from
-``(seed, scenario_index, t0 step)``.
+``(seed, scenario_index, t0 step)`` and the camera images' noise (``SampleConfig.cameras``, off by
+default; :mod:`ntt.sample.cameras`) from a stream of their own, so that they change no other key.
 
 Speed: the per-scenario work (dense map, static raster, navigation route, the route's junctions
 and, once a key frame needs them, their exits: :mod:`ntt.sample.decision`) is done once; the
@@ -26,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ntt.frames import FUTURE_FRAMES, HISTORY_FRAMES, KEYFRAME_DT, wrap_angle
+from ntt.sample.cameras import camera_geometry, camera_keys
 from ntt.sample.config import SampleConfig
 from ntt.sample.decision import DecisionContext, route_positions
 from ntt.sample.labels import command_from_future, turning_from_future
@@ -38,7 +40,7 @@ from ntt.scenario.errors import DataError
 from ntt.scenario.schema import EgoTrack, Scenario
 from ntt.vocabulary import ROUTE_SOURCES
 
-_NAV, _WORN, _SENSOR = range(3)  # rng streams
+_NAV, _WORN, _SENSOR, _CAMERA = range(4)  # rng streams
 
 
 def _rng(seed: int, scenario_index: int, stream: int, *more: int) -> np.random.Generator:
@@ -112,8 +114,9 @@ class ScenarioContext:
         cls, scn: Scenario, cfg: SampleConfig, scenario_index: int, seed: int, cover_margin: float = 0.0
     ) -> ScenarioContext:
         """``cover_margin`` (m): the static raster covers this much more around the ego's track
-        than the BEV range needs (the closed-loop simulator's ego leaves its logged track); the
-        cells both cover hold the same values."""
+        than the BEV range needs (the closed-loop simulator's ego leaves its logged track), plus
+        what the cameras' ground reaches beyond the BEV range where they are enabled; the cells
+        both cover hold the same values."""
         file, scene = scn.meta.get("file"), scn.scenario_id
         stride = int(scn.meta.get("keyframe_stride", 5))
         if stride < 1 or abs(stride * scn.dt - KEYFRAME_DT) > 1e-6:
@@ -124,6 +127,8 @@ class ScenarioContext:
         except ValueError as err:
             raise DataError(f"route: {err}", file, scene) from err
         half_diagonal = float(np.hypot(*np.abs(np.asarray(box)).max(1)))
+        if cfg.cameras.enabled:  # the cameras see the ground farther than the BEV range reaches
+            cover_margin += max(camera_geometry(cfg.cameras).reach - half_diagonal, 0.0)
         rng = _rng(seed, scenario_index, _WORN)
         tr = scn.agents
         real = tr.valid & (np.linalg.norm(tr.xy - scn.ego.xy[None], axis=2) >= cfg.ego_duplicate_radius)
@@ -251,6 +256,7 @@ def samples_at(
     route_s = route_positions(dec.poly, origins, ego_yaw) if dec.junctions else np.zeros(S)  # (S,) m
     route_source = np.array(ROUTE_SOURCES.index(scn.route.source), dtype=np.int64)
     measured = None if scn.ego.status is None else scn.ego.status[steps].astype(np.float32)  # (S, 3)
+    cameras = camera_geometry(cfg.cameras) if cfg.cameras.enabled else None
     for n, s in enumerate(steps.tolist()):
         origin, a, b = origins[n], split[n], split[n + 1]
         path, nav_at = nav_path(
@@ -286,6 +292,12 @@ def samples_at(
                 **dec.sample_keys(junction, origin, yaws[n], path, nav_at),
             }
         )
+        if cameras is not None:
+            rng = _rng(seed, scenario_index, _CAMERA, s)
+            boxes, cls = t0_boxes[a:b], agent_cls[a:b]
+            samples[-1].update(
+                camera_keys(cameras, ctx.static, origin, yaws[n], boxes, cls, cfg.cameras, rng)
+            )
     return samples, nav_at
 
 

@@ -62,6 +62,28 @@ class RasterConfig:
 
 
 @dataclass
+class CameraConfig:
+    """The six surround cameras of the procedural world (:mod:`ntt.sample.cameras`; the rig:
+    :mod:`ntt.camera_rig`): Sample keys ``cam_images``, ``cam_intrinsics``, ``cam_to_ego``."""
+
+    enabled: bool = False  # render the cameras (False: the Sample has no camera keys)
+    width: int = 176  # image width (pixels)
+    height: int = 96  # image height (pixels)
+    max_depth_m: float = 60.0  # ground farther than this along the optical axis is drawn as haze (m)
+    noise: bool = True  # master switch of the photometric noise below
+    brightness_std: float = 10.0  # per image, an offset of all pixels, normal (grey levels of 0..255)
+    contrast_std: float = 0.1  # per image, the contrast factor about mid-grey 1 + normal(0, std)
+    pixel_noise_std: float = 4.0  # per pixel and channel, normal (grey levels), quantized to integers
+
+    def __post_init__(self) -> None:
+        if self.width < 1 or self.height < 1 or self.max_depth_m <= 0:
+            raise ValueError(
+                f"camera images need width, height >= 1 and max_depth_m > 0, got "
+                f"{self.width} x {self.height}, {self.max_depth_m} m"
+            )
+
+
+@dataclass
 class DecisionConfig:
     """Decision samples (:mod:`ntt.sample.decision`): which key frames are one, and the exits
     stored with them. The horizon is the sample's future, 3 s (``ntt.frames``)."""
@@ -101,6 +123,7 @@ class SampleConfig:
     nav: NavConfig = field(default_factory=NavConfig)
     raster: RasterConfig = field(default_factory=RasterConfig)
     decision: DecisionConfig = field(default_factory=DecisionConfig)
+    cameras: CameraConfig = field(default_factory=CameraConfig)
 
     def __post_init__(self) -> None:
         if self.status_window_s < 0:

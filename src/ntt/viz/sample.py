@@ -7,6 +7,10 @@ Layers: the raster channels as background (drivable grey, crossings pale green, 
 boundaries dark, agent occupancy tinted light -> dark blue from t0 - 1.5 s to t0), the map
 elements by class (centerlines dashed), agent boxes with their futures, the ego box, the ego's
 past (grey) and ground-truth future (green), and the navigation path (magenta points + line).
+
+A sample with camera images (``cam_images``, :mod:`ntt.sample.cameras`) shows the six beside the
+BEV in the nuScenes layout (:data:`CAMERA_LAYOUT`): the front cameras above, the back ones below,
+the left cameras on the left of each row.
 """
 
 from __future__ import annotations
@@ -14,8 +18,11 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.gridspec import SubplotSpec
 from matplotlib.lines import Line2D
 
+from ntt.camera_rig import CAMERAS
 from ntt.viz.draw import (  # noqa: F401  (MAP_STYLE, AGENT_COLOURS, box_corners re-exported)
     AGENT_COLOURS,
     EGO_COLOUR,
@@ -33,15 +40,35 @@ from ntt.viz.draw import (  # noqa: F401  (MAP_STYLE, AGENT_COLOURS, box_corners
 from ntt.vocabulary import AGENT_CLASSES, command_name
 
 OCCUPANCY_TINTS = np.array([[0.70, 0.80, 0.95], [0.50, 0.65, 0.90], [0.30, 0.45, 0.80], [0.10, 0.20, 0.60]])
+CAMERA_LAYOUT = (  # rows of the camera panel
+    ("CAM_FRONT_LEFT", "CAM_FRONT", "CAM_FRONT_RIGHT"),
+    ("CAM_BACK_LEFT", "CAM_BACK", "CAM_BACK_RIGHT"),
+)
 
 
 def render_sample(sample: dict, path: str | Path, title: str | None = None, dpi: int = 110) -> Path:
     """Draw ``sample`` (a Sample dict, numpy or torch; padded keys are cut by ``map_mask`` /
     ``agent_mask`` where present) to the PNG ``path``; returns the path. ``title`` is put before
     the default title (scenario, step, speed, command)."""
+    fig = sample_figure(sample, title)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=dpi)
+    return path
+
+
+def sample_figure(sample: dict, title: str | None = None) -> Figure:
+    """The figure of :func:`render_sample`: the BEV axes, and with ``cam_images`` the six camera
+    images to its right (:data:`CAMERA_LAYOUT`)."""
     s = {k: np.asarray(v.detach().cpu() if hasattr(v, "detach") else v) for k, v in sample.items()}
-    fig = new_figure(figsize=(4.8, 8.6))
-    ax = fig.subplots()
+    if "cam_images" in s:  # the BEV in the first column, the cameras in the middle rows of the next three
+        fig = new_figure(figsize=(4.8 + 9.6, 8.6))
+        grid = fig.add_gridspec(4, 4, width_ratios=(4.8, 3.2, 3.2, 3.2))
+        ax = fig.add_subplot(grid[:, 0])
+        draw_cameras(fig, grid[1:3, 1:], s["cam_images"])
+    else:
+        fig = new_figure(figsize=(4.8, 8.6))
+        ax = fig.subplots()
     if "raster" in s:
         ax.imshow(raster_rgb(s["raster"]), extent=PICTURE_EXTENT, origin="upper")
     keep_map = s.get("map_mask", np.ones(len(s["map_class"]), bool))
@@ -68,10 +95,19 @@ def render_sample(sample: dict, path: str | Path, title: str | None = None, dpi:
     ax.set_title(" | ".join(p for p in (title, _default_title(s)) if p), fontsize=7)
     fig.legend(handles=_legend(), loc="lower center", ncol=4, fontsize=6, frameon=False)
     fig.tight_layout(rect=(0, 0.08, 1, 1))
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=dpi)
-    return path
+    return fig
+
+
+def draw_cameras(fig: Figure, cells: SubplotSpec, images: np.ndarray) -> None:
+    """The six camera images (6, 3, H, W) (uint8 RGB, :data:`ntt.camera_rig.CAMERAS` order) in the
+    figure's ``cells`` (2 x 3 of its grid), laid out as :data:`CAMERA_LAYOUT`, titled."""
+    grid = cells.subgridspec(len(CAMERA_LAYOUT), len(CAMERA_LAYOUT[0]))
+    for r, row in enumerate(CAMERA_LAYOUT):
+        for c, channel in enumerate(row):
+            ax = fig.add_subplot(grid[r, c])
+            ax.imshow(images[CAMERAS.index(channel)].transpose(1, 2, 0), interpolation="nearest")
+            ax.set_title(channel, fontsize=7)
+            ax.set_axis_off()
 
 
 def raster_rgb(raster: np.ndarray) -> np.ndarray:

@@ -13,9 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ntt.camera_rig import CAMERAS
 from ntt.scenario.schema import CameraRig
-
-CAMERAS = ("CAM_FRONT", "CAM_FRONT_RIGHT", "CAM_FRONT_LEFT", "CAM_BACK", "CAM_BACK_LEFT", "CAM_BACK_RIGHT")
 
 
 def rigid(translation: list[float], rotation: list[float]) -> np.ndarray:

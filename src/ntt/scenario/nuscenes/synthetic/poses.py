@@ -1,17 +1,14 @@
 """Time and ego pose of a synthetic scene: key frame times, fractional scenario steps, the rear
-axle, the CAN bus signals and rotation quaternions ([w, x, y, z], the devkit's order)."""
+axle (:data:`ntt.camera_rig.REAR_AXLE_TO_CENTRE` behind the box centre), the CAN bus signals and
+rotation quaternions ([w, x, y, z], the devkit's order)."""
 
 from __future__ import annotations
 
 import numpy as np
 
+from ntt.camera_rig import REAR_AXLE_TO_CENTRE
 from ntt.frames import KEYFRAME_DT, STEPS_PER_KEYFRAME
 from ntt.scenario.schema import EgoTrack, Scenario
-from ntt.vocabulary import EGO_LENGTH
-
-# The Renault Zoe of nuScenes: length 4.084 m (EGO_LENGTH), wheelbase 2.588 m, rear overhang 0.657 m.
-ZOE_REAR_OVERHANG = 0.657
-REAR_AXLE_TO_CENTRE = EGO_LENGTH / 2 - ZOE_REAR_OVERHANG  # 1.385 m along the heading, rear axle -> centre
 
 KEYFRAME_JITTER_S = 0.01  # key frame times: 0.5 s apart up to U(-jitter, jitter)
 

@@ -28,7 +28,7 @@ from ntt.scenario.nuscenes.synthetic.sensors import (
 from ntt.scenario.nuscenes.synthetic.tables import ANNOTATION_VISIBILITY, Tables, link, make_token
 from ntt.scenario.nuscenes.tracks import LIDAR
 from ntt.scenario.schema import Scenario
-from ntt.vocabulary import CYCLIST, OBSTACLE, PEDESTRIAN, VEHICLE
+from ntt.vocabulary import AGENT_HEIGHTS
 
 LOCATIONS = {  # the four nuScenes map locations -> the UTC offset (hours) of their logs' names
     "boston-seaport": -4,
@@ -38,7 +38,6 @@ LOCATIONS = {  # the four nuScenes map locations -> the UTC offset (hours) of th
 }
 VEHICLE_NAME = "n015"
 ANNOTATION_RADIUS = 60.0  # m from the ego centre
-HEIGHTS = {VEHICLE: 1.7, PEDESTRIAN: 1.75, CYCLIST: 1.1, OBSTACLE: 1.0}  # box heights (m) by class
 LIDAR_POINTS_AT_1M = 2000  # num_lidar_pts = this / (1 + distance), at least 1
 
 
@@ -209,7 +208,7 @@ class SceneRecords:
         )
         for a in range(agents.num_agents):
             cls = int(agents.cls[a])
-            size = [float(agents.width[a]), float(agents.length[a]), HEIGHTS[cls]]
+            size = [float(agents.width[a]), float(agents.length[a]), AGENT_HEIGHTS[cls]]
             for k0, k1 in _runs(seen[a], bridged[a]):
                 instance = make_token(self.name, "instance", a, k0)
                 records = []
