@@ -6,6 +6,8 @@ import pytest
 from ntt.frames import from_ego, to_ego, wrap_angle, yaw_to_ego
 from ntt.geometry import (
     arc_length,
+    distinct_points,
+    open_ring,
     point_to_polyline,
     resample_count,
     resample_max_spacing,
@@ -95,3 +97,11 @@ def test_unit_vectors_keep_the_direction_and_leave_zero_vectors_zero():
 
     out = unit_vectors(np.array([[3.0, 4.0], [0.0, 0.0], [0.0, -2.0]]))
     np.testing.assert_allclose(out, [[0.6, 0.8], [0.0, 0.0], [0.0, -1.0]])
+
+
+def test_distinct_points_and_open_ring_by_hand():
+    poly = np.array([[0.0, 0.0], [0.0, 0.0], [1.0, 0.0], [1.0, 1e-9], [1.0, 1.0]])
+    np.testing.assert_array_equal(distinct_points(poly), [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]])
+    ring = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 0.0]])
+    np.testing.assert_array_equal(open_ring(ring), ring[:3])
+    np.testing.assert_array_equal(open_ring(ring[:3]), ring[:3])  # already open: unchanged

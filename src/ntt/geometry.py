@@ -49,6 +49,16 @@ def headings(poly: np.ndarray) -> np.ndarray:
     return np.concatenate([h, h[-1:]]) if len(h) else np.zeros(len(poly))
 
 
+def distinct_points(poly: np.ndarray) -> np.ndarray:
+    """A polyline (N, 2) without its consecutive repeated points (closer than 1e-6 m)."""
+    return poly[np.concatenate([[True], np.linalg.norm(np.diff(poly, axis=0), axis=1) > 1e-6])]
+
+
+def open_ring(poly: np.ndarray) -> np.ndarray:
+    """A polygon ring (N, 2) without its closing point (the first one repeated at the end)."""
+    return poly[:-1] if len(poly) > 1 and np.allclose(poly[0], poly[-1]) else poly
+
+
 def point_to_polyline(p: np.ndarray, poly: np.ndarray) -> tuple[float, float]:
     """(distance, arc length of the projection) of point ``p`` (2,) onto ``poly`` (N, 2)."""
     a, b = poly[:-1], poly[1:]

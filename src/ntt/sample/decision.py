@@ -51,7 +51,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ntt.frames import FUTURE_FRAMES, KEYFRAME_DT, to_ego
-from ntt.geometry import arc_length, interpolate_at, resample_count
+from ntt.geometry import arc_length, distinct_points, interpolate_at, resample_count
 from ntt.sample.config import DecisionConfig, NavConfig
 from ntt.sample.navigation import NavigationRoute, nav_path_from, reroute, road_level_path
 from ntt.scenario.lane_graph import follow_lanes
@@ -150,7 +150,9 @@ class DecisionContext:
         ahead = (self.nav_cfg.num_points + 1) * self.nav_cfg.spacing + self.cfg.approach_m
         out, used = follow_lanes(m.lanes, m.lane_successors, mv.exit_lane, m.lanes[mv.exit_lane][0], ahead)
         parts = [tail, *(np.asarray(m.lanes[c], np.float64) for c in mv.connectors), out]
-        return Route(lanes=[mv.source, *mv.connectors, *used], polyline=_distinct(np.concatenate(parts)))
+        return Route(
+            lanes=[mv.source, *mv.connectors, *used], polyline=distinct_points(np.concatenate(parts))
+        )
 
     def sample_keys(
         self, j: int | None, origin: np.ndarray, yaw: float, nav_path: np.ndarray, nav_at: int
@@ -175,7 +177,9 @@ def movement_lane(m: MapData, mv: Movement, after_m: float) -> np.ndarray:
     """The lane (N, 2) of a movement: its connectors, then ``after_m`` m along its exit road."""
     exit_lane = np.asarray(m.lanes[mv.exit_lane], dtype=np.float64)
     out = follow_lanes(m.lanes, m.lane_successors, mv.exit_lane, exit_lane[0], after_m)[0]
-    return _distinct(np.concatenate([*(np.asarray(m.lanes[c], np.float64) for c in mv.connectors), out]))
+    return distinct_points(
+        np.concatenate([*(np.asarray(m.lanes[c], np.float64) for c in mv.connectors), out])
+    )
 
 
 def empty_exits(nav_points: int, lane_points: int) -> dict[str, np.ndarray]:
@@ -201,7 +205,3 @@ def route_positions(poly: np.ndarray, xy: np.ndarray, yaw: np.ndarray) -> np.nda
     k = np.argmin(d, axis=1)
     rows = np.arange(len(xy))
     return arc_length(poly)[k] + t[rows, k] * np.sqrt(ab2[k])
-
-
-def _distinct(path: np.ndarray) -> np.ndarray:
-    return path[np.concatenate([[True], np.linalg.norm(np.diff(path, axis=0), axis=1) > 1e-6])]

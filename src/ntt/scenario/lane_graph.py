@@ -37,7 +37,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from ntt.frames import wrap_angle
-from ntt.geometry import arc_length, headings, interpolate_at, point_to_polyline
+from ntt.geometry import arc_length, distinct_points, headings, interpolate_at, point_to_polyline
 
 
 @dataclass(frozen=True)
@@ -291,10 +291,6 @@ def match_lanes(
     return out
 
 
-def _distinct_points(path: np.ndarray) -> np.ndarray:
-    return path[np.concatenate([[True], np.linalg.norm(np.diff(path, axis=0), axis=1) > 1e-6])]
-
-
 def follow_lanes(
     lanes: list[np.ndarray], successors: list[list[int]], lane: int, xy: np.ndarray, length: float
 ) -> tuple[np.ndarray, list[int]]:
@@ -305,7 +301,7 @@ def follow_lanes(
     line = np.asarray(lanes[lane], dtype=np.float64)
     cum = arc_length(line)
     s = point_to_polyline(xy, line)[1]
-    path = _distinct_points(
+    path = distinct_points(
         np.concatenate([np.asarray(xy, np.float64)[None], interpolate_at(line, [s]), line[cum > s]])
     )
     used = [lane]
@@ -316,8 +312,8 @@ def follow_lanes(
         end_dir = headings(np.asarray(lanes[used[-1]], np.float64))[-1]
         turn = [abs(wrap_angle(headings(np.asarray(lanes[j], np.float64))[0] - end_dir)) for j in nxt]
         used.append(nxt[int(np.argmin(turn))])
-        path = _distinct_points(np.concatenate([path, np.asarray(lanes[used[-1]], np.float64)]))
+        path = distinct_points(np.concatenate([path, np.asarray(lanes[used[-1]], np.float64)]))
     cum = arc_length(path)
     if cum[-1] > length:
-        path = _distinct_points(np.concatenate([path[cum < length], interpolate_at(path, [length])]))
+        path = distinct_points(np.concatenate([path[cum < length], interpolate_at(path, [length])]))
     return path, used

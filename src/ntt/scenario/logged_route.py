@@ -12,15 +12,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ntt.geometry import arc_length, headings, interpolate_at
+from ntt.geometry import arc_length, distinct_points, headings, interpolate_at
 from ntt.scenario.lane_graph import LaneGraph, LaneGraphConfig, densify, match_lanes
 from ntt.scenario.schema import MapData, Route
-
-
-def distinct_points(poly: np.ndarray) -> np.ndarray:
-    """A polyline (N, 2) without its consecutive repeated points."""
-    step = np.linalg.norm(np.diff(poly, axis=0), axis=1) > 1e-6
-    return poly[np.concatenate([[True], step])]
 
 
 def route_lanes(xy: np.ndarray, yaw: np.ndarray, mapdata: MapData, cfg: LaneGraphConfig) -> list[int]:

@@ -49,11 +49,11 @@ from typing import Any, NoReturn
 import numpy as np
 
 from ntt.frames import SIM_DT, STEPS_PER_KEYFRAME
-from ntt.geometry import headings, point_to_polyline
+from ntt.geometry import distinct_points, headings, open_ring, point_to_polyline
 from ntt.scenario import bounds
 from ntt.scenario.errors import DataError
 from ntt.scenario.lane_graph import LaneGraphConfig, infer_lane_graph
-from ntt.scenario.logged_route import distinct_points, logged_route
+from ntt.scenario.logged_route import logged_route
 from ntt.scenario.schema import EgoTrack, MapData, Scenario, Tracks
 from ntt.scenario.validate import validate_scenario
 from ntt.vocabulary import CYCLIST, OBSTACLE, PEDESTRIAN, VEHICLE
@@ -138,10 +138,6 @@ def _load(path: Path, r: _Reader) -> dict:
     return data
 
 
-def _open_ring(poly: np.ndarray) -> np.ndarray:
-    return poly[:-1] if len(poly) > 1 and np.allclose(poly[0], poly[-1]) else poly
-
-
 def _width_from_polygon(lane: np.ndarray, ring: np.ndarray) -> float:
     """2 x median distance (m) from the lane's interior points to the polygon ``ring`` (open)."""
     pts = lane[1:-1] if len(lane) > 2 else lane.mean(0, keepdims=True)
@@ -171,7 +167,7 @@ def _read_map(features: Any, nuscenes: bool, cfg: ScenarioNetConfig, r: _Reader)
             r.array(r.get(feat, key, f"map feature '{fid}'"), f"{fid}.{key}", None, 2, True)
         )
         if kind == CROSSING_TYPE:
-            poly = _open_ring(poly)
+            poly = open_ring(poly)
         if len(poly) < (3 if kind == CROSSING_TYPE else 2):
             degenerate += 1
         elif kind == CROSSING_TYPE:
@@ -180,7 +176,7 @@ def _read_map(features: Any, nuscenes: bool, cfg: ScenarioNetConfig, r: _Reader)
             lanes.append(poly)
             lane_ids.append(str(fid))
             ring = feat.get("polygon")
-            rings.append(None if ring is None else _open_ring(r.array(ring, f"{fid}.polygon", None, 2, True)))
+            rings.append(None if ring is None else open_ring(r.array(ring, f"{fid}.polygon", None, 2, True)))
         elif kind in DIVIDER_SOLID:
             dividers.append(poly)
             solid.append(DIVIDER_SOLID[kind])

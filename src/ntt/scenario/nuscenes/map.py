@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ntt.geometry import distinct_points, open_ring
 from ntt.scenario.lane_graph import LaneGraphConfig, infer_lane_graph
 from ntt.scenario.schema import MapData
 
@@ -103,22 +104,16 @@ def crop_box(ego_xy: np.ndarray, margin: float) -> tuple[float, float, float, fl
     return float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])
 
 
-def _distinct(poly: np.ndarray) -> np.ndarray:
-    keep = np.concatenate([[True], np.linalg.norm(np.diff(poly, axis=0), axis=1) > 1e-6])
-    return poly[keep]
-
-
 def _ring(coords) -> np.ndarray:
     """An open ring (N, 2) of a shapely ring's coordinates (its closing point dropped)."""
-    pts = _distinct(np.asarray(coords, dtype=np.float64)[:, :2])
-    return pts[:-1] if len(pts) > 1 and np.allclose(pts[0], pts[-1]) else pts
+    return open_ring(distinct_points(np.asarray(coords, dtype=np.float64)[:, :2]))
 
 
 def _centerline(nmap, token: str, resolution: float) -> np.ndarray:
     from nuscenes.map_expansion.arcline_path_utils import discretize_lane
 
     poses = discretize_lane(nmap.arcline_path_3[token], resolution_meters=resolution)
-    return _distinct(np.asarray(poses, dtype=np.float64)[:, :2])
+    return distinct_points(np.asarray(poses, dtype=np.float64)[:, :2])
 
 
 def _width(nmap, record: dict, lane: np.ndarray) -> float:
@@ -138,7 +133,7 @@ def _lines(geom) -> list[np.ndarray]:
     if geom.is_empty:
         return []
     if geom.geom_type == "LineString":
-        pts = _distinct(np.asarray(geom.coords, dtype=np.float64)[:, :2])
+        pts = distinct_points(np.asarray(geom.coords, dtype=np.float64)[:, :2])
         return [pts] if len(pts) >= 2 else []
     if hasattr(geom, "geoms"):
         return [line for g in geom.geoms for line in _lines(g)]
